@@ -1,0 +1,143 @@
+"""MuJoCo rope environment with gymnasium-style `reset`/`step`, generic over registered tasks."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from rope_planning.geometry.obstacles import Obstacle
+from rope_planning.geometry.sdf import scene_sdf
+from rope_planning.sim.mjcf_builder import build_mjcf
+from rope_planning.tasks.base import Task
+
+
+@dataclass
+class StepHealth:
+    """Physical sanity of one executed action."""
+
+    finite: bool
+    stretch: float  # max relative edge stretch over the action's end state
+    speed: float  # max rope point speed at the end of the action (m/s)
+    penetration: float  # max depth (m) of a rope capsule surface inside an obstacle
+
+    def stable(self, max_stretch: float, max_speed: float) -> bool:
+        return self.finite and self.stretch <= max_stretch and self.speed <= max_speed
+
+
+class RopeEnv:
+    """One task in one scene.
+
+    `reset(scene=..., seed=...)` returns `(state [S], info)`; `step(action [A])` returns
+    `(state, reward, terminated, truncated, info)` with reward = -goal distance (m), terminated when
+    within the task's goal tolerance, and `info["stable"]` false after a NaN/explosion/overstretch.
+    """
+
+    def __init__(self, task: Task, scene: Any | None = None):
+        self.task = task
+        self.scene = None
+        self.model: mujoco.MjModel | None = None
+        self.data: mujoco.MjData | None = None
+        self.goal = np.zeros(3)
+        self._obstacles: list[Obstacle] = []
+        self._mjcf_key: str | None = None
+        if scene is not None:
+            self.reset(scene=scene)
+
+    # ---- model -----------------------------------------------------------------------
+    def _build(self, obstacles: list[Obstacle], start: np.ndarray) -> None:
+        key = json.dumps([o.to_dict() for o in obstacles], sort_keys=True)
+        if key != self._mjcf_key:
+            self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.task, obstacles, start))
+            self.data = mujoco.MjData(self.model)
+            first = self.model.flex_vertbodyid[0]
+            self._rest = self.model.body_pos[first:first + self.task.n_points].copy()
+            self._mjcf_key = key
+        self._obstacles = list(obstacles)
+
+    @property
+    def obstacles(self) -> list[Obstacle]:
+        return self._obstacles
+
+    # ---- state -----------------------------------------------------------------------
+    def get_state(self) -> np.ndarray:
+        """Current state [S]: gripper (mocap) positions and rope points (m)."""
+        d = self.data
+        return self.task.pack(d.mocap_pos.copy(), d.flexvert_xpos.copy())
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Place grippers and rope at `state` [S], at rest."""
+        state = np.asarray(state, dtype=float)
+        if state.shape != (self.task.state_dim,):
+            raise ValueError(f"state must have shape ({self.task.state_dim},), got {state.shape}")
+        d = self.data
+        mujoco.mj_resetData(self.model, d)
+        d.mocap_pos[:] = self.task.grippers(state)
+        d.qpos[:] = (self.task.rope_points(state) - self._rest).ravel()
+        mujoco.mj_forward(self.model, d)
+
+    # ---- gym API ---------------------------------------------------------------------
+    def reset(self, scene: Any | None = None, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset to `scene`'s start (or the current scene's); `seed` reseeds `self.np_random`."""
+        if scene is not None:
+            self.scene = scene
+        if self.scene is None:
+            raise ValueError("reset() needs a scene the first time")
+        self.np_random = np.random.default_rng(seed)
+        start = np.asarray(self.scene.start, dtype=float)
+        self._build(self.scene.obstacles, start)
+        self.goal = np.asarray(self.scene.goal, dtype=float)
+        self.set_state(start)
+        return self.get_state(), {"goal": self.goal.copy()}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        action = np.asarray(action, dtype=float)
+        if action.shape != (self.task.action_dim,):
+            raise ValueError(f"action must have shape ({self.task.action_dim},), got {action.shape}")
+        health = self.execute(action)
+        state = self.get_state()
+        dist = float(self.task.goal_distance(state, self.goal)) if health.finite else float("inf")
+        info = {"stable": health.stable(self.task.sim.max_stretch, self.task.sim.max_speed),
+                "stretch": health.stretch, "speed": health.speed, "penetration": health.penetration,
+                "distance": dist}
+        return state, -dist, dist <= self.task.goal_tolerance, False, info
+
+    # ---- physics ---------------------------------------------------------------------
+    def execute(self, action: np.ndarray) -> StepHealth:
+        """Move the gripper(s) linearly to their targets over `action_duration` s, then report health."""
+        m, d = self.model, self.data
+        start = d.mocap_pos.copy()
+        target = self.task.gripper_targets(self.get_state(), action)
+        n = max(1, int(round(self.task.options["action_duration"] / m.opt.timestep)))
+        path = start[None] + (np.arange(1, n + 1) / n)[:, None, None] * (target - start)[None]
+        mocap = d.mocap_pos
+        for k in range(n):
+            mocap[:] = path[k]
+            mujoco.mj_step(m, d)
+        return self.health()
+
+    def health(self) -> StepHealth:
+        d = self.data
+        pts = d.flexvert_xpos
+        vel = d.qvel.reshape(-1, 3)
+        finite = bool(np.isfinite(pts).all() and np.isfinite(vel).all())
+        if not finite:
+            return StepHealth(False, float("inf"), float("inf"), float("inf"))
+        edges = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        stretch = float(np.max(np.abs(edges / self.task.rope.spacing - 1.0)))
+        pen = 0.0
+        if self._obstacles:
+            pen = float(max(0.0, np.max(self.task.rope.radius - scene_sdf(pts, self._obstacles))))
+        return StepHealth(True, stretch, float(np.linalg.norm(vel, axis=1).max()), pen)
+
+    def settle(self, seconds: float) -> None:
+        """Hold the grippers still and let the rope come to rest."""
+        for _ in range(int(round(seconds / self.model.opt.timestep))):
+            mujoco.mj_step(self.model, self.data)
+
+    def mjcf(self) -> str:
+        return build_mjcf(self.task, self._obstacles, self.get_state())

@@ -1,0 +1,7 @@
+"""Registered rope tasks."""
+
+from rope_planning.tasks import dragging, dual  # noqa: F401  (registration side effect)
+from rope_planning.tasks.base import RopeConfig, SimConfig, Task
+from rope_planning.tasks.registry import make_task, register_task, task_from_config, task_names
+
+__all__ = ["RopeConfig", "SimConfig", "Task", "make_task", "register_task", "task_from_config", "task_names"]

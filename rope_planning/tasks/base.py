@@ -1,0 +1,180 @@
+"""The task interface: everything task-specific lives behind it; the rest of the code is generic.
+
+State vector layout (float, metres), shared by every task:
+    state = [gripper_0 xyz, ..., gripper_{G-1} xyz, rope_0 xyz, ..., rope_{N-1} xyz]   shape [3G + 3N]
+Action vector: task specific, a displacement of the gripper(s) in metres, executed over
+`action_duration` seconds of simulated time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+
+@dataclass
+class RopeConfig:
+    """Physical rope parameters (SI units)."""
+
+    length: float = 0.5  # m
+    n_points: int = 10
+    radius: float = 0.015  # m
+    mass: float = 0.1  # kg
+    friction: float = 0.6
+    damping: float = 0.1  # edge damping
+
+    def __post_init__(self) -> None:
+        if self.n_points < 3:
+            raise ValueError(f"rope needs at least 3 points, got {self.n_points}")
+        if self.length <= 0 or self.radius <= 0 or self.mass <= 0:
+            raise ValueError("rope length, radius and mass must be positive")
+
+    @property
+    def spacing(self) -> float:
+        return self.length / (self.n_points - 1)
+
+
+@dataclass
+class SimConfig:
+    """Simulator settings, chosen by measurement (see docs/physics.md)."""
+
+    timestep: float = 0.004  # s
+    integrator: str = "implicitfast"
+    iterations: int = 30
+    equality_solref: tuple[float, float] = (0.01, 1.0)  # gripper-rope `connect` weld
+    max_stretch: float = 0.15  # relative edge stretch that marks a step unstable
+    max_speed: float = 5.0  # m/s at any rope point that marks a step unstable
+
+
+class Task:
+    """Base class of a registered rope task. Subclasses set the class attributes and hooks."""
+
+    name: str = ""
+    n_grippers: int = 1
+    action_dim: int = 2
+    goal_tolerance: float = 0.05  # m
+
+    def __init__(self, rope: RopeConfig | None = None, sim: SimConfig | None = None, **options: Any):
+        self.rope = rope or self.default_rope()
+        self.sim = sim or SimConfig()
+        self.options = self.default_options()
+        unknown = set(options) - set(self.options)
+        if unknown:
+            raise ValueError(f"unknown option(s) for task {self.name!r}: {sorted(unknown)}")
+        self.options.update(options)
+
+    # ---- configuration -------------------------------------------------------------------
+    def default_rope(self) -> RopeConfig:
+        return RopeConfig()
+
+    def default_options(self) -> dict[str, Any]:
+        return {}
+
+    def config(self) -> dict[str, Any]:
+        """A JSON-serialisable description that rebuilds this task via `make_task(**config)`."""
+        return {
+            "name": self.name,
+            "rope": dataclasses.asdict(self.rope),
+            "sim": {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self.sim).items()},
+            "options": dict(self.options),
+        }
+
+    # ---- state layout --------------------------------------------------------------------
+    @property
+    def n_points(self) -> int:
+        return self.rope.n_points
+
+    @property
+    def state_dim(self) -> int:
+        return 3 * (self.n_grippers + self.n_points)
+
+    def grippers(self, state: np.ndarray) -> np.ndarray:
+        """[..., S] -> [..., G, 3] gripper positions (m)."""
+        return state[..., : 3 * self.n_grippers].reshape(*state.shape[:-1], self.n_grippers, 3)
+
+    def rope_points(self, state: np.ndarray) -> np.ndarray:
+        """[..., S] -> [..., N, 3] rope points (m)."""
+        return state[..., 3 * self.n_grippers :].reshape(*state.shape[:-1], self.n_points, 3)
+
+    def pack(self, grippers: np.ndarray, rope: np.ndarray) -> np.ndarray:
+        """([..., G, 3], [..., N, 3]) -> [..., S]."""
+        lead = rope.shape[:-2]
+        return np.concatenate([grippers.reshape(*lead, -1), rope.reshape(*lead, -1)], axis=-1)
+
+    # ---- actions -------------------------------------------------------------------------
+    @property
+    def action_low(self) -> np.ndarray:
+        raise NotImplementedError
+
+    @property
+    def action_high(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def clip_action(self, action: np.ndarray) -> np.ndarray:
+        """Project actions [..., A] onto the task's admissible set (per-gripper length limits)."""
+        raise NotImplementedError
+
+    def sample_action(self, rng: np.random.Generator) -> np.ndarray:
+        """One random action [A] from the reference's data-collection distribution."""
+        raise NotImplementedError
+
+    def gripper_targets(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """Gripper positions [G, 3] after the action, before any feasibility check."""
+        raise NotImplementedError
+
+    # ---- workspace and constraints -------------------------------------------------------
+    @property
+    def workspace(self) -> np.ndarray:
+        """[2, 3] low/high bounds (m) for gripper positions; the planner's state bounds."""
+        raise NotImplementedError
+
+    def constraints_ok(self, grippers: np.ndarray, constrained: bool = True) -> bool:
+        """Task constraints on gripper positions [G, 3] beyond obstacle collision."""
+        lo, hi = self.workspace
+        return bool(np.all(grippers >= lo - 1e-9) and np.all(grippers <= hi + 1e-9))
+
+    # ---- frames and goal -----------------------------------------------------------------
+    def local_origin(self, state: np.ndarray) -> np.ndarray:
+        """[..., S] -> [..., 3] origin of the translation-invariant local frame."""
+        raise NotImplementedError
+
+    def goal_point(self, state: np.ndarray) -> np.ndarray:
+        """[..., S] -> [..., 3] the rope point that must reach the goal."""
+        raise NotImplementedError
+
+    def goal_distance(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Euclidean distance (m) of the goal point to the goal; [..., S], [3] -> [...]."""
+        d = self.goal_point(state) - goal
+        if self.goal_planar:
+            d = d[..., :2]
+        return np.linalg.norm(d, axis=-1)
+
+    goal_planar: bool = False
+
+    @property
+    def goal_region(self) -> np.ndarray:
+        """[2, 3] bounds from which goals are sampled."""
+        raise NotImplementedError
+
+    # ---- scenes --------------------------------------------------------------------------
+    def sample_start(self, rng: np.random.Generator) -> np.ndarray:
+        """A start state guess [S]; the scene generator settles it in simulation."""
+        raise NotImplementedError
+
+    def sample_obstacles(self, rng: np.random.Generator) -> list[Any]:
+        """Random obstacles for a cluttered scene (list of scenes.Obstacle)."""
+        raise NotImplementedError
+
+    def floor_height(self) -> float | None:
+        """Height of a supporting table/floor plane, or None."""
+        return None
+
+    def gripper_mocap_height(self) -> float | None:
+        """Fixed gripper height for planar tasks, else None."""
+        return None
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(n_points={self.n_points}, state_dim={self.state_dim})"

@@ -1,0 +1,128 @@
+"""Dual-arm: two floating grippers hold a rope at both ends in 3-D, among boxes, poles and hooks."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from rope_planning.geometry.obstacles import Obstacle
+from rope_planning.tasks.base import RopeConfig, Task
+from rope_planning.tasks.registry import register_task
+
+
+def hanging_rope(left: np.ndarray, right: np.ndarray, length: float, n: int) -> np.ndarray:
+    """[n, 3] points of a parabola-shaped rope of arc `length` hanging between two grippers."""
+    u = np.linspace(0.0, 1.0, n)
+
+    def curve(sag: float) -> np.ndarray:
+        pts = left + u[:, None] * (right - left)
+        pts[:, 2] -= 4.0 * sag * u * (1.0 - u)
+        return pts
+
+    lo, hi = 0.0, length
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        arc = np.linalg.norm(np.diff(curve(mid), axis=0), axis=1).sum()
+        lo, hi = (mid, hi) if arc < length else (lo, mid)
+    return curve(0.5 * (lo + hi))
+
+
+@register_task
+class DualArmTask(Task):
+    """State: left and right gripper xyz + N rope points; action: two 3-D displacements (m).
+
+    Rope point 0 is held by the left gripper, point N-1 by the right one; the goal point is the rope
+    midpoint. Local frame: translation to the rope centroid. Gravity acts along -z.
+    """
+
+    name = "dual"
+    n_grippers = 2
+    action_dim = 6
+
+    def default_rope(self) -> RopeConfig:
+        return RopeConfig(length=0.8, n_points=25, radius=0.01, mass=0.2, friction=0.6, damping=0.05)
+
+    def default_options(self) -> dict[str, Any]:
+        return {
+            "max_step": 0.10,  # m per gripper
+            "action_duration": 1.0,  # s (0.1 m/s at full length)
+            "max_gripper_distance": 0.70,  # m (rope is 0.8 m; see docs/tasks.md)
+            "workspace_low": [0.3, -0.7, 0.45],
+            "workspace_high": [1.4, 0.7, 1.35],
+            "goal_low": [0.6, -0.4, 0.6],
+            "goal_high": [1.1, 0.4, 0.85],
+            "n_obstacles": 5,
+            "repeat_prob": 0.8,
+            "repeat_prob_cluttered": 0.7,
+        }
+
+    @property
+    def action_low(self) -> np.ndarray:
+        return np.full(6, -self.options["max_step"])
+
+    @property
+    def action_high(self) -> np.ndarray:
+        return np.full(6, self.options["max_step"])
+
+    def clip_action(self, action: np.ndarray) -> np.ndarray:
+        a = np.asarray(action, dtype=float).reshape(*np.shape(action)[:-1], 2, 3)
+        n = np.linalg.norm(a, axis=-1, keepdims=True)
+        a = a * np.minimum(1.0, self.options["max_step"] / np.maximum(n, 1e-12))
+        return a.reshape(*a.shape[:-2], 6)
+
+    def sample_action(self, rng: np.random.Generator) -> np.ndarray:
+        d = rng.normal(size=(2, 3))
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        return (d * rng.uniform(0.0, self.options["max_step"], (2, 1))).reshape(6)
+
+    def gripper_targets(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
+        return self.grippers(state) + self.clip_action(action).reshape(2, 3)
+
+    @property
+    def workspace(self) -> np.ndarray:
+        return np.array([self.options["workspace_low"], self.options["workspace_high"]], dtype=float)
+
+    def constraints_ok(self, grippers: np.ndarray, constrained: bool = True) -> bool:
+        if not super().constraints_ok(grippers):
+            return False
+        return bool(np.linalg.norm(grippers[0] - grippers[1]) <= self.options["max_gripper_distance"])
+
+    def local_origin(self, state: np.ndarray) -> np.ndarray:
+        return self.rope_points(state).mean(axis=-2)
+
+    def goal_point(self, state: np.ndarray) -> np.ndarray:
+        return self.rope_points(state)[..., self.n_points // 2, :]
+
+    @property
+    def goal_region(self) -> np.ndarray:
+        return np.array([self.options["goal_low"], self.options["goal_high"]], dtype=float)
+
+    def sample_start(self, rng: np.random.Generator) -> np.ndarray:
+        center = np.array([rng.uniform(0.7, 1.0), rng.uniform(-0.25, 0.25), rng.uniform(0.95, 1.1)])
+        heading = rng.uniform(-np.pi, np.pi)
+        half = 0.5 * rng.uniform(0.3, 0.55)
+        offset = half * np.array([np.cos(heading), np.sin(heading), 0.0])
+        left, right = center - offset, center + offset
+        rope = hanging_rope(left, right, self.rope.length, self.n_points)
+        return self.pack(np.stack([left, right]), rope)
+
+    def sample_obstacles(self, rng: np.random.Generator) -> list[Obstacle]:
+        lo, hi = self.workspace
+        obstacles = []
+        for i in range(self.options["n_obstacles"]):
+            x, y = rng.uniform(lo[0] + 0.1, hi[0] - 0.1), rng.uniform(lo[1] + 0.1, hi[1] - 0.1)
+            kind = rng.choice(["box", "cylinder", "hook"], p=[0.4, 0.35, 0.25])
+            if kind == "box":
+                h = rng.uniform(0.03, 0.1, 3)
+                z = rng.uniform(0.35, 1.1)
+                obstacles.append(Obstacle("box", [x, y, z], list(h), rng.uniform(-np.pi, np.pi), name=f"box{i}"))
+            elif kind == "cylinder":
+                top = rng.uniform(0.5, 1.0)
+                obstacles.append(Obstacle("cylinder", [x, y, top / 2], [rng.uniform(0.015, 0.04), top / 2],
+                                          name=f"pole{i}"))
+            else:
+                top = rng.uniform(0.6, 0.95)
+                obstacles.append(Obstacle("hook", [x, y, top / 2], [rng.uniform(0.06, 0.12), top / 2, 0.012],
+                                          rng.uniform(-np.pi, np.pi), name=f"hook{i}"))
+        return obstacles

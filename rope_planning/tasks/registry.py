@@ -1,0 +1,40 @@
+"""Task registry: tasks are looked up by name; adding a task is one module plus `register_task`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rope_planning.tasks.base import RopeConfig, SimConfig, Task
+
+_REGISTRY: dict[str, type[Task]] = {}
+
+
+def register_task(cls: type[Task]) -> type[Task]:
+    if not cls.name:
+        raise ValueError(f"{cls.__name__} has no name")
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+def task_names() -> list[str]:
+    return sorted(_REGISTRY)
+
+
+def make_task(name: str, rope: dict[str, Any] | RopeConfig | None = None,
+              sim: dict[str, Any] | SimConfig | None = None, options: dict[str, Any] | None = None) -> Task:
+    """Build a registered task; `rope`/`sim`/`options` override its defaults (as in `Task.config()`)."""
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown task {name!r} (registered: {', '.join(task_names())})")
+    cls = _REGISTRY[name]
+    if isinstance(rope, dict):
+        base = cls().rope.__dict__ | rope
+        rope = RopeConfig(**base)
+    if isinstance(sim, dict):
+        sim = SimConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in sim.items()})
+    return cls(rope=rope, sim=sim, **(options or {}))
+
+
+def task_from_config(config: dict[str, Any]) -> Task:
+    """Inverse of `Task.config()`."""
+    return make_task(config["name"], rope=config.get("rope"), sim=config.get("sim"),
+                     options=config.get("options"))
