@@ -1,0 +1,33 @@
+"""`rope-planning scene`: generate a seeded scene file (and optionally its MJCF)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rope_planning.scenes import SCENE_KINDS, generate_scene
+from rope_planning.sim.mjcf_builder import build_mjcf
+from rope_planning.tasks import make_task, task_names
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("scene", help="generate a seeded scene (obstacles, start, goal) as JSON",
+                       description="Generate a scene from a seed; the same seed always gives the same scene.")
+    p.add_argument("--task", required=True, help=f"task name ({', '.join(task_names())})")
+    p.add_argument("--kind", choices=SCENE_KINDS, default="cluttered", help="free: no obstacles")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, type=Path, help="scene JSON file to write")
+    p.add_argument("--mjcf", type=Path, help="also write the scene's MuJoCo model (MJCF) here")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    task = make_task(args.task)
+    scene = generate_scene(task, args.kind, args.seed)
+    scene.save(args.out)
+    msg = f"wrote {args.out}: {task.name}, {args.kind}, seed {args.seed}, {len(scene.obstacles)} obstacles"
+    if args.mjcf:
+        args.mjcf.write_text(build_mjcf(task, scene.obstacles, scene.start, model_name=args.out.stem))
+        msg += f"; MJCF {args.mjcf}"
+    print(msg)
+    return 0
