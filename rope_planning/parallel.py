@@ -1,0 +1,129 @@
+"""Execution backends: run one function over many items in parallel, results as they finish.
+
+`imap_unordered(fn, items, workers, backend)` is the one entry point. Results come back in
+completion order, so a caller that wants determinism must make each result depend only on its
+item (the item carries its own seed), never on which worker ran it or when.
+
+Backends:
+- ``local``: a ``concurrent.futures.ProcessPoolExecutor`` with the ``spawn`` start method (safe with
+  MuJoCo, torch and OMPL threads); ``workers=1`` runs in this process, with no pool at all.
+- ``ray``: tasks on a Ray cluster, ``ray.init(address=address)`` (``None`` starts a private local
+  one). Ray is an optional extra: ``pip install rope_planning[ray]``. At most ``workers`` tasks are
+  in flight at once (``workers=0``: as many as the cluster has CPUs).
+
+`fn` must be a module-level function of an importable module (it is pickled by reference), and
+for ``ray`` that module must be installed on the cluster's nodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any, TypeVar
+
+from rope_planning.errors import RopePlanningError
+
+BACKENDS = ("local", "ray")
+
+Item = TypeVar("Item")
+Result = TypeVar("Result")
+
+
+class BackendError(RopePlanningError):
+    """A backend that cannot be used (unknown name, Ray not installed, cluster unreachable)."""
+
+
+def imap_unordered(fn: Callable[[Item], Result], items: Iterable[Item], workers: int = 1,
+                   backend: str = "local", address: str | None = None) -> Iterator[tuple[Item, Result]]:
+    """Yield ``(item, fn(item))`` for every item, in the order they finish.
+
+    An exception raised by `fn` propagates out of the iterator (after the work still queued is
+    cancelled); callers that want to survive one bad item catch inside `fn`. Closing the iterator
+    early (break, KeyboardInterrupt) cancels what has not started.
+    """
+    if backend == "local":
+        if workers < 1:
+            raise BackendError(f"--workers must be at least 1 for the local backend, got {workers}")
+        return _local(fn, list(items), workers)
+    if backend == "ray":
+        if workers < 0:
+            raise BackendError(f"--workers must be 0 (all cluster CPUs) or more, got {workers}")
+        return _ray(fn, list(items), workers, address)
+    raise BackendError(f"unknown backend {backend!r} (expected one of {', '.join(BACKENDS)})")
+
+
+def _local(fn: Callable[[Item], Result], items: list[Item], workers: int) -> Iterator[tuple[Item, Result]]:
+    if workers == 1 or len(items) <= 1:
+        for item in items:
+            yield item, fn(item)
+        return
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(items)),
+                               mp_context=multiprocessing.get_context("spawn"))
+    try:
+        pending: dict[Future, Any] = {pool.submit(fn, item): item for item in items}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                item = pending.pop(future)
+                yield item, future.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise BackendError("the ray backend needs Ray: pip install 'rope_planning[ray]'") from None
+    return ray
+
+
+def _ray(fn: Callable[[Item], Result], items: list[Item], workers: int,
+         address: str | None) -> Iterator[tuple[Item, Result]]:
+    ray = _import_ray()
+    started_here = not ray.is_initialized()
+    if started_here:
+        try:
+            ray.init(address=address, log_to_driver=False, configure_logging=False)
+        except (ConnectionError, RuntimeError, ValueError) as e:
+            raise BackendError(f"cannot connect to Ray at {address or '(new local cluster)'}: {e}") from None
+    pending: dict[Any, Any] = {}
+    try:
+        limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+        remote_fn = ray.remote(num_cpus=1, max_retries=0)(fn)
+        queue = iter(items)
+        for item in queue:
+            pending[remote_fn.remote(item)] = item
+            if len(pending) >= limit:
+                break
+        while pending:
+            (ref,), _ = ray.wait(list(pending), num_returns=1)
+            item = pending.pop(ref)
+            result = ray.get(ref)
+            nxt = next(queue, _END)
+            if nxt is not _END:
+                pending[remote_fn.remote(nxt)] = nxt
+            yield item, result
+    finally:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        if started_here:
+            ray.shutdown()
+
+
+_END = object()
+
+
+def add_backend_arguments(parser: argparse.ArgumentParser, default_workers: int = 1) -> None:
+    """Add ``--workers --backend --address`` to a command that runs work through `imap_unordered`."""
+    parser.add_argument("--workers", type=int, default=default_workers,
+                        help=f"parallel processes (local) or tasks in flight (ray; 0 = all cluster CPUs); "
+                             f"default {default_workers}")
+    parser.add_argument("--backend", choices=BACKENDS, default="local",
+                        help="local: processes on this machine; ray: an existing Ray cluster (needs the "
+                             "ray extra)")
+    parser.add_argument("--address", default=None,
+                        help="Ray cluster address (HOST:PORT, or 'auto'); without it --backend ray starts "
+                             "a private local cluster")
