@@ -58,8 +58,11 @@ def build_mjcf(task: Task, obstacles: list[Obstacle], start_state: np.ndarray | 
         lines.append(f'    <geom name="obstacle_{i}" type="{prim.kind}" pos="{_vec(prim.pos)}" '
                      f'size="{_vec(prim.size)}" quat="{_vec(quat)}" friction="{rope.friction} 0.005 0.0001"'
                      ' rgba="0.35 0.45 0.75 1"/>')
-    for name, g in zip(names, grippers):
-        lines.append(f'    <body name="{name}" mocap="true" pos="{_vec(g)}">'
+    # A `connect` fixes the body2 anchor at compile time (qpos0), so the grippers are defined at their
+    # held points' rest positions; the keyframe (or RopeEnv.set_state) moves them to the start.
+    rest = _rest_positions(task)
+    for name, idx in zip(names, held_points(task)):
+        lines.append(f'    <body name="{name}" mocap="true" pos="{_vec(rest[idx])}">'
                      f'<geom type="sphere" size="{1.5 * rope.radius:.4g}" contype="0" conaffinity="0"'
                      ' rgba="0.9 0.3 0.2 1"/></body>')
     spacing = rope.spacing
@@ -67,7 +70,8 @@ def build_mjcf(task: Task, obstacles: list[Obstacle], start_state: np.ndarray | 
         f'    <flexcomp name="rope" type="grid" dim="1" count="{rope.n_points} 1 1"'
         f' spacing="{spacing:.6g} 1 1" pos="{spacing * (rope.n_points - 1) / 2:.6g} 0 0"'
         f' radius="{rope.radius}" mass="{rope.mass}" rgba="0.95 0.75 0.2 1">',
-        f'      <edge equality="true" damping="{rope.damping}"/>',
+        f'      <edge equality="true" damping="{rope.damping}" solref="{_vec(sim.edge_solref)}"'
+        f' solimp="{_vec(sim.edge_solimp)}"/>',
         f'      <contact condim="3" friction="{rope.friction} 0.005 0.0001" selfcollide="none"'
         ' solref="0.005 1" solimp="0.95 0.99 0.001"/>',
         '    </flexcomp>',

@@ -11,7 +11,7 @@ import numpy as np
 
 from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.geometry.sdf import scene_sdf
-from rope_planning.sim.mjcf_builder import build_mjcf
+from rope_planning.sim.mjcf_builder import build_mjcf, held_points
 from rope_planning.tasks.base import Task
 
 
@@ -23,6 +23,7 @@ class StepHealth:
     stretch: float  # max relative edge stretch over the action's end state
     speed: float  # max rope point speed at the end of the action (m/s)
     penetration: float  # max depth (m) of a rope capsule surface inside an obstacle
+    weld_error: float  # max distance (m) between a gripper and the rope point it holds
 
     def stable(self, max_stretch: float, max_speed: float) -> bool:
         return self.finite and self.stretch <= max_stretch and self.speed <= max_speed
@@ -103,7 +104,7 @@ class RopeEnv:
         dist = float(self.task.goal_distance(state, self.goal)) if health.finite else float("inf")
         info = {"stable": health.stable(self.task.sim.max_stretch, self.task.sim.max_speed),
                 "stretch": health.stretch, "speed": health.speed, "penetration": health.penetration,
-                "distance": dist}
+                "weld_error": health.weld_error, "distance": dist}
         return state, -dist, dist <= self.task.goal_tolerance, False, info
 
     # ---- physics ---------------------------------------------------------------------
@@ -126,13 +127,14 @@ class RopeEnv:
         vel = d.qvel.reshape(-1, 3)
         finite = bool(np.isfinite(pts).all() and np.isfinite(vel).all())
         if not finite:
-            return StepHealth(False, float("inf"), float("inf"), float("inf"))
+            return StepHealth(False, float("inf"), float("inf"), float("inf"), float("inf"))
         edges = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         stretch = float(np.max(np.abs(edges / self.task.rope.spacing - 1.0)))
         pen = 0.0
         if self._obstacles:
             pen = float(max(0.0, np.max(self.task.rope.radius - scene_sdf(pts, self._obstacles))))
-        return StepHealth(True, stretch, float(np.linalg.norm(vel, axis=1).max()), pen)
+        weld = float(np.linalg.norm(d.mocap_pos - pts[held_points(self.task)], axis=1).max())
+        return StepHealth(True, stretch, float(np.linalg.norm(vel, axis=1).max()), pen, weld)
 
     def settle(self, seconds: float) -> None:
         """Hold the grippers still and let the rope come to rest."""

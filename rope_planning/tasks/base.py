@@ -45,6 +45,8 @@ class SimConfig:
     integrator: str = "implicitfast"
     iterations: int = 30
     equality_solref: tuple[float, float] = (0.01, 1.0)  # gripper-rope `connect` weld
+    edge_solref: tuple[float, float] = (0.008, 1.0)  # rope edge-length equality
+    edge_solimp: tuple[float, float, float] = (0.99, 0.999, 0.001)
     max_stretch: float = 0.15  # relative edge stretch that marks a step unstable
     max_speed: float = 5.0  # m/s at any rope point that marks a step unstable
 

@@ -1,0 +1,87 @@
+"""`rope-planning collect` and `rope-planning inspect`: build and check datasets."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from rope_planning.data import CollectConfig, collect_dataset, load_dataset, validate_dataset
+from rope_planning.data.dataset_format import read_manifest
+from rope_planning.parallel import BACKENDS
+from rope_planning.scenes import SCENE_KINDS
+from rope_planning.tasks import make_task, task_names
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("collect", help="collect a random-action dataset from the simulator",
+                       description="Random actions (repeating the previous one with the task's probability) in "
+                                   "free or cluttered scenes; chunked, parallel, resumable (rerun the same "
+                                   "command after a crash).")
+    p.add_argument("--task", required=True, help=f"task name ({', '.join(task_names())})")
+    p.add_argument("--scenes", choices=SCENE_KINDS, required=True,
+                   help="free: unconstrained dataset; cluttered: a fresh random scene per trajectory")
+    p.add_argument("--trajectories", type=int, required=True)
+    p.add_argument("--steps", type=int, required=True, help="actions per trajectory")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (result does not depend on it)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--chunk-size", type=int, default=10, help="trajectories per chunk file")
+    p.add_argument("--repeat-prob", type=float, help="probability of repeating the previous action")
+    p.add_argument("--backend", choices=BACKENDS, default="local")
+    p.add_argument("--address", help="Ray cluster address for --backend ray")
+    p.add_argument("--out", required=True, type=Path)
+    p.set_defaults(func=run_collect)
+
+    q = sub.add_parser("inspect", help="validate a dataset (checksums, shapes, finite values) and summarise it")
+    q.add_argument("directory", type=Path)
+    q.add_argument("--json", action="store_true", help="print the summary as JSON")
+    q.set_defaults(func=run_inspect)
+
+
+def run_collect(args: argparse.Namespace) -> int:
+    task = make_task(args.task)
+    cfg = CollectConfig(scenes=args.scenes, trajectories=args.trajectories, steps=args.steps, seed=args.seed,
+                        chunk_size=args.chunk_size, repeat_prob=args.repeat_prob)
+    manifest = collect_dataset(task, cfg, args.out, workers=args.workers, backend=args.backend,
+                               address=args.address)
+    c = manifest["counts"]
+    print(f"wrote {args.out}: {c['trajectories']} trajectories, {c['transitions']} transitions, "
+          f"{c['discarded']} discarded as unstable")
+    return 0
+
+
+def summarise(directory: Path) -> dict:
+    report = validate_dataset(directory, require_complete=False)
+    manifest = read_manifest(directory)
+    summary = {"directory": str(directory), "valid": report.ok, "errors": report.errors,
+               "task": manifest["task"], "scenes": manifest["generator"]["scenes"],
+               "complete": manifest["complete"] and report.ok, "package_version": manifest["package_version"],
+               "counts": manifest["counts"], "chunks": len(manifest["chunks"]),
+               "bytes": sum(p.stat().st_size for p in Path(directory).glob("*.npz"))}
+    if report.ok and report.trajectories:
+        ds = load_dataset(directory, validate=False)
+        task = ds.task
+        step = np.linalg.norm(np.diff(task.goal_point(ds.states.astype(float)), axis=1), axis=-1)
+        summary |= {
+            "dataset_id": ds.dataset_id,
+            "state_dim": int(ds.states.shape[-1]), "action_dim": int(ds.actions.shape[-1]),
+            "goal_point_motion_per_step_m": {"mean": float(step.mean()), "max": float(step.max())},
+            "obstacles_per_scene_mean": float(np.mean([len(json.loads(s)["obstacles"]) for s in ds.scene_json])),
+        }
+    return summary
+
+
+def run_inspect(args: argparse.Namespace) -> int:
+    summary = summarise(args.directory)
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    else:
+        for k, v in summary.items():
+            if k != "errors":
+                print(f"{k:>28}: {v}")
+    for e in summary["errors"]:
+        print(f"rope-planning inspect: error: {e}", file=sys.stderr)
+    return 0 if summary["valid"] else 1

@@ -1,0 +1,114 @@
+"""Reading and validating collected datasets."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rope_planning.data.dataset_format import DatasetError, dataset_id, read_chunk, read_manifest, sha256_file
+from rope_planning.scenes import Scene
+from rope_planning.tasks import Task, task_from_config
+
+
+@dataclass
+class ValidationReport:
+    ok: bool
+    errors: list[str] = field(default_factory=list)
+    trajectories: int = 0
+    transitions: int = 0
+
+
+def validate_dataset(directory: str | Path, require_complete: bool = True) -> ValidationReport:
+    """Check manifest, checksums, shapes and finiteness of every chunk; never raises on bad chunks."""
+    directory = Path(directory)
+    manifest = read_manifest(directory)
+    task = task_from_config(manifest["task_config"])
+    steps = manifest["generator"]["steps"]
+    errors: list[str] = []
+    n = 0
+    seen: set[int] = set()
+    for entry in manifest["chunks"]:
+        path = directory / entry["file"]
+        if not path.exists():
+            errors.append(f"{path}: missing chunk file")
+            continue
+        if sha256_file(path) != entry["sha256"]:
+            errors.append(f"{path}: checksum mismatch (truncated or modified)")
+            continue
+        try:
+            arrays = read_chunk(path)
+        except DatasetError as e:
+            errors.append(str(e))
+            continue
+        c = entry["count"]
+        expect = {"states": (c, steps + 1, task.state_dim), "actions": (c, steps, task.action_dim),
+                  "index": (c,), "attempts": (c,), "scenes": (c,)}
+        for k, shape in expect.items():
+            if arrays[k].shape != shape:
+                errors.append(f"{path}: {k} has shape {arrays[k].shape}, expected {shape}")
+        for k in ("states", "actions"):
+            if not np.isfinite(arrays[k]).all():
+                errors.append(f"{path}: non-finite values in {k}")
+        dup = seen.intersection(arrays["index"].tolist())
+        if dup:
+            errors.append(f"{path}: trajectory indices {sorted(dup)[:5]} appear twice")
+        seen.update(arrays["index"].tolist())
+        n += c
+    total = manifest["generator"]["trajectories"]
+    if require_complete and n != total and not errors:
+        errors.append(f"{directory}: {n} of {total} trajectories present (incomplete; rerun collect to resume)")
+    if manifest["counts"]["trajectories"] != n and not errors:
+        errors.append(f"{directory}: manifest counts {manifest['counts']['trajectories']} trajectories, chunks hold {n}")
+    return ValidationReport(not errors, errors, n, n * steps)
+
+
+@dataclass
+class Dataset:
+    """A loaded dataset. Arrays are ordered by trajectory index."""
+
+    directory: Path
+    manifest: dict[str, Any]
+    task: Task
+    states: np.ndarray  # [M, T+1, S] float32 (m)
+    actions: np.ndarray  # [M, T, A] float32 (m)
+    scene_json: list[str]  # one scene JSON per trajectory
+    attempts: np.ndarray  # [M]
+
+    @property
+    def dataset_id(self) -> str:
+        return dataset_id(self.manifest)
+
+    @property
+    def scenes(self) -> list[Scene]:
+        if not hasattr(self, "_scenes"):
+            self._scenes = [Scene.from_dict(json.loads(s), validate=False) for s in self.scene_json]
+        return self._scenes
+
+    def __len__(self) -> int:
+        return len(self.states)
+
+    def __repr__(self) -> str:
+        return (f"Dataset({self.directory}, task={self.task.name}, trajectories={len(self)}, "
+                f"steps={self.actions.shape[1]}, scenes={self.manifest['generator']['scenes']})")
+
+
+def load_dataset(directory: str | Path, validate: bool = True) -> Dataset:
+    """Load a dataset directory; with `validate`, refuse it unless complete and intact."""
+    directory = Path(directory)
+    if validate:
+        report = validate_dataset(directory)
+        if not report.ok:
+            raise DatasetError(report.errors[0])
+    manifest = read_manifest(directory)
+    task = task_from_config(manifest["task_config"])
+    parts = [read_chunk(directory / e["file"]) for e in sorted(manifest["chunks"], key=lambda c: c["first"])]
+    if not parts:
+        raise DatasetError(f"{directory}: dataset holds no trajectories")
+    cat = {k: np.concatenate([p[k] for p in parts]) for k in ("states", "actions", "index", "attempts", "scenes")}
+    order = np.argsort(cat["index"])
+    return Dataset(directory, manifest, task, cat["states"][order], cat["actions"][order],
+                   [str(s) for s in cat["scenes"][order]], cat["attempts"][order])
