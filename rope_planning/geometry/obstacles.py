@@ -76,7 +76,7 @@ class Obstacle:
         ]
 
     def to_dict(self) -> dict[str, Any]:
-        d: dict[str, Any] = {"kind": self.kind, "pos": self.pos, "size": self.size, "yaw": self.yaw}
+        d: dict[str, Any] = {"kind": self.kind, "pos": list(self.pos), "size": list(self.size), "yaw": self.yaw}
         if self.name:
             d["name"] = self.name
         if self.extra:

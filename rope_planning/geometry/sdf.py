@@ -28,7 +28,7 @@ def scene_sdf(points: np.ndarray, obstacles: list[Obstacle] | list[Primitive],
               max_distance: float = 1.0) -> np.ndarray:
     """[..., 3] -> [...] signed distance to the nearest obstacle, capped at `max_distance` (m)."""
     prims = [p for p in obstacles if isinstance(p, Primitive)] or all_primitives(obstacles)  # type: ignore[arg-type]
-    out = np.full(points.shape[:-1], max_distance)
+    out = np.full(np.shape(points)[:-1], float(max_distance))
     for prim in prims:
         np.minimum(out, primitive_sdf(points, prim), out=out)
     return out

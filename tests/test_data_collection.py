@@ -1,0 +1,117 @@
+"""Dataset collection end to end: determinism across worker counts, discards, kill-and-resume, corruption."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from rope_planning.cli.main import main
+from rope_planning.data import CollectConfig, collect_dataset, load_dataset, validate_dataset
+from rope_planning.data import collect as collect_mod
+from rope_planning.sim import RopeEnv
+from rope_planning.tasks import make_task
+
+
+def _collect(out, workers=1, **kw):
+    cfg = CollectConfig(**({"scenes": "cluttered", "trajectories": 6, "steps": 3, "seed": 7, "chunk_size": 2} | kw))
+    return collect_dataset(make_task("dragging"), cfg, out, workers=workers, progress=False)
+
+
+def test_collect_end_to_end_and_worker_independence(tmp_path):
+    m1 = _collect(tmp_path / "a", workers=1)
+    m2 = _collect(tmp_path / "b", workers=2)
+    assert m1["complete"] and m1["counts"]["trajectories"] == 6 and m1["counts"]["transitions"] == 18
+    a, b = load_dataset(tmp_path / "a"), load_dataset(tmp_path / "b")
+    np.testing.assert_array_equal(a.states, b.states)
+    np.testing.assert_array_equal(a.actions, b.actions)
+    assert a.dataset_id == b.dataset_id
+    assert a.states.shape == (6, 4, 33) and a.actions.shape == (6, 3, 2)
+    assert all(len(s.obstacles) > 0 for s in a.scenes)
+    # the recorded actions are what moved the gripper
+    grip = a.task.grippers(a.states.astype(float))[:, :, 0, :2]
+    np.testing.assert_allclose(np.diff(grip, axis=1), a.actions, atol=1e-5)
+    manifest = json.loads((tmp_path / "a" / "manifest.json").read_text())
+    for key in ("task_config", "generator", "package_version", "sim_timestep", "mjcf_free_space", "chunks"):
+        assert key in manifest
+    assert all(len(c["sha256"]) == 64 for c in manifest["chunks"])
+    # readable with numpy alone
+    with np.load(tmp_path / "a" / manifest["chunks"][0]["file"], allow_pickle=False) as z:
+        assert z["states"].shape == (2, 4, 33)
+
+
+def test_unstable_trajectory_is_discarded_and_counted(tmp_path, monkeypatch):
+    created = []
+
+    class FlakyEnv(RopeEnv):
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            created.append(self)
+
+        def step(self, action):
+            state, r, term, trunc, info = super().step(action)
+            if self is created[0]:  # the very first rollout explodes
+                state = state * np.nan
+                info = info | {"stable": False}
+            return state, r, term, trunc, info
+
+    monkeypatch.setattr(collect_mod, "RopeEnv", FlakyEnv)
+    m = _collect(tmp_path / "d", trajectories=2, chunk_size=2)
+    assert m["counts"]["discarded"] == 1 and m["counts"]["trajectories"] == 2
+    ds = load_dataset(tmp_path / "d")
+    assert np.isfinite(ds.states).all() and ds.attempts.tolist() == [2, 1]
+
+
+def test_kill_and_resume(tmp_path):
+    out = tmp_path / "k"
+    cmd = [sys.executable, "-m", "rope_planning.cli.main", "collect", "--task", "dragging", "--scenes", "free",
+           "--trajectories", "40", "--steps", "4", "--chunk-size", "2", "--seed", "3", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        if len(list(out.glob("chunk_*.npz"))) >= 2:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    partial = json.loads((out / "manifest.json").read_text())
+    assert 0 < partial["counts"]["trajectories"] < 40 and not partial["complete"]
+    assert subprocess.run(cmd, capture_output=True).returncode == 0
+    report = validate_dataset(out)
+    assert report.ok, report.errors
+    resumed = load_dataset(out)
+    fresh = collect_dataset(make_task("dragging"), CollectConfig("free", 40, 4, seed=3, chunk_size=2),
+                            tmp_path / "fresh", progress=False)
+    assert fresh["counts"]["trajectories"] == 40
+    np.testing.assert_array_equal(resumed.states, load_dataset(tmp_path / "fresh").states)
+
+
+def test_resume_refuses_different_settings(tmp_path, capsys):
+    _collect(tmp_path / "r", trajectories=2)
+    code = main(["collect", "--task", "dragging", "--scenes", "cluttered", "--trajectories", "3", "--steps", "3",
+                 "--seed", "7", "--chunk-size", "2", "--out", str(tmp_path / "r")])
+    assert code == 1
+    assert "different dataset" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("damage", ["truncate", "flip"])
+def test_inspect_detects_corrupt_chunk(tmp_path, capsys, damage):
+    _collect(tmp_path / "c", trajectories=4)
+    assert main(["inspect", str(tmp_path / "c")]) == 0
+    chunk = sorted((tmp_path / "c").glob("chunk_*.npz"))[1]
+    data = chunk.read_bytes()
+    chunk.write_bytes(data[: len(data) // 2] if damage == "truncate" else data[:100] + bytes([data[100] ^ 1]) + data[101:])
+    capsys.readouterr()
+    assert main(["inspect", str(tmp_path / "c"), "--json"]) == 1
+    err = capsys.readouterr().err
+    assert chunk.name in err and err.count("\n") == 1
+    with pytest.raises(Exception, match=chunk.name):
+        load_dataset(tmp_path / "c")
+
+
+def test_inspect_missing_dir_is_one_line_error(tmp_path, capsys):
+    assert main(["inspect", str(tmp_path / "none")]) == 1
+    assert "not found" in capsys.readouterr().err

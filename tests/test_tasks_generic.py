@@ -1,0 +1,105 @@
+"""One generic test over every registered task: shapes, finite values, bounds, determinism."""
+
+import numpy as np
+import pytest
+
+from rope_planning.scenes import Scene, SceneError, generate_scene
+from rope_planning.sim import RopeEnv, action_valid, sample_valid_action
+from rope_planning.tasks import make_task, task_from_config, task_names
+
+
+@pytest.fixture(params=task_names())
+def task(request):
+    return make_task(request.param)
+
+
+def test_registry_has_both_tasks():
+    assert {"dragging", "dual"} <= set(task_names())
+    with pytest.raises(ValueError, match="unknown task"):
+        make_task("nope")
+
+
+def test_config_round_trip(task):
+    again = task_from_config(task.config())
+    assert again.config() == task.config()
+
+
+def test_state_layout(task):
+    s = np.arange(task.state_dim, dtype=float)
+    assert task.grippers(s).shape == (task.n_grippers, 3)
+    assert task.rope_points(s).shape == (task.n_points, 3)
+    np.testing.assert_array_equal(task.pack(task.grippers(s), task.rope_points(s)), s)
+    batch = np.stack([s, s + 1])
+    assert task.goal_point(batch).shape == (2, 3)
+    assert task.local_origin(batch).shape == (2, 3)
+
+
+def test_rollout_shapes_finite_bounds(task):
+    scene = generate_scene(task, "cluttered", seed=3)
+    env = RopeEnv(task, scene)
+    state, info = env.reset(seed=0)
+    assert state.shape == (task.state_dim,)
+    np.testing.assert_allclose(state, scene.start, atol=1e-6)
+    world = scene.collision_world()
+    rng = np.random.default_rng(0)
+    action = None
+    for _ in range(6):
+        action = sample_valid_action(task, state, rng, world, action, repeat_prob=0.5)
+        assert action.shape == (task.action_dim,)
+        assert np.all(action >= task.action_low - 1e-9) and np.all(action <= task.action_high + 1e-9)
+        assert action_valid(task, state, action, world)
+        state, reward, terminated, truncated, info = env.step(action)
+        assert state.shape == (task.state_dim,) and np.isfinite(state).all()
+        assert info["stable"] and info["stretch"] < 0.05
+        assert info["penetration"] < task.rope.radius
+        assert reward == pytest.approx(-task.goal_distance(state, scene.goal))
+        lo, hi = task.workspace
+        g = task.grippers(state)
+        assert np.all(g >= lo - 1e-6) and np.all(g <= hi + 1e-6)
+        # the gripper really holds its rope end
+        assert np.linalg.norm(g[0] - task.rope_points(state)[0]) < 0.01
+
+
+def test_determinism(task):
+    def run():
+        scene = generate_scene(task, "cluttered", seed=11)
+        env = RopeEnv(task, scene)
+        state, _ = env.reset()
+        rng = np.random.default_rng(5)
+        out = [state]
+        for _ in range(3):
+            state = env.step(sample_valid_action(task, state, rng, scene.collision_world()))[0]
+            out.append(state)
+        return scene.to_dict(), np.array(out)
+
+    (s1, x1), (s2, x2) = run(), run()
+    assert s1 == s2
+    np.testing.assert_array_equal(x1, x2)
+
+
+def test_scene_file_round_trip_and_validation(task, tmp_path):
+    scene = generate_scene(task, "cluttered", seed=2)
+    assert len(scene.obstacles) > 0
+    path = tmp_path / "s.json"
+    scene.save(path)
+    again = Scene.load(path)
+    assert again.to_dict() == scene.to_dict()
+    free = generate_scene(task, "free", seed=2)
+    assert free.obstacles == []
+
+    bad = scene.to_dict()
+    bad["obstacles"][0]["size"][0] = -0.1
+    with pytest.raises(SceneError, match="positive"):
+        Scene.from_dict(bad)
+    missing = scene.to_dict()
+    del missing["goal"]
+    with pytest.raises(SceneError, match="missing field"):
+        Scene.from_dict(missing)
+    inside = scene.to_dict()
+    inside["obstacles"].append({"kind": "box", "pos": list(task.grippers(scene.start)[0]), "size": [0.1, 0.1, 0.1]})
+    with pytest.raises(SceneError, match="start state in collision"):
+        Scene.from_dict(inside)
+    goal_in = scene.to_dict()
+    goal_in["obstacles"].append({"kind": "box", "pos": list(scene.goal), "size": [0.01, 0.01, 0.01]})
+    with pytest.raises(SceneError, match="goal"):
+        Scene.from_dict(goal_in)
