@@ -35,8 +35,13 @@ class BackendError(RopePlanningError):
     """A backend that cannot be used (unknown name, Ray not installed, cluster unreachable)."""
 
 
-def imap_unordered(fn: Callable[[Item], Result], items: Iterable[Item], workers: int = 1,
-                   backend: str = "local", address: str | None = None) -> Iterator[tuple[Item, Result]]:
+def imap_unordered(
+    fn: Callable[[Item], Result],
+    items: Iterable[Item],
+    workers: int = 1,
+    backend: str = "local",
+    address: str | None = None,
+) -> Iterator[tuple[Item, Result]]:
     """Yield ``(item, fn(item))`` for every item, in the order they finish.
 
     An exception raised by `fn` propagates out of the iterator (after the work still queued is
@@ -59,8 +64,9 @@ def _local(fn: Callable[[Item], Result], items: list[Item], workers: int) -> Ite
         for item in items:
             yield item, fn(item)
         return
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(items)),
-                               mp_context=multiprocessing.get_context("spawn"))
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(items)), mp_context=multiprocessing.get_context("spawn")
+    )
     try:
         pending: dict[Future, Any] = {pool.submit(fn, item): item for item in items}
         while pending:
@@ -80,8 +86,9 @@ def _import_ray() -> Any:
     return ray
 
 
-def _ray(fn: Callable[[Item], Result], items: list[Item], workers: int,
-         address: str | None) -> Iterator[tuple[Item, Result]]:
+def _ray(
+    fn: Callable[[Item], Result], items: list[Item], workers: int, address: str | None
+) -> Iterator[tuple[Item, Result]]:
     ray = _import_ray()
     started_here = not ray.is_initialized()
     if started_here:
@@ -118,12 +125,22 @@ _END = object()
 
 def add_backend_arguments(parser: argparse.ArgumentParser, default_workers: int = 1) -> None:
     """Add ``--workers --backend --address`` to a command that runs work through `imap_unordered`."""
-    parser.add_argument("--workers", type=int, default=default_workers,
-                        help=f"parallel processes (local) or tasks in flight (ray; 0 = all cluster CPUs); "
-                             f"default {default_workers}")
-    parser.add_argument("--backend", choices=BACKENDS, default="local",
-                        help="local: processes on this machine; ray: an existing Ray cluster (needs the "
-                             "ray extra)")
-    parser.add_argument("--address", default=None,
-                        help="Ray cluster address (HOST:PORT, or 'auto'); without it --backend ray starts "
-                             "a private local cluster")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=default_workers,
+        help=f"parallel processes (local) or tasks in flight (ray; 0 = all cluster CPUs); "
+        f"default {default_workers}",
+    )
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="local: processes on this machine; ray: an existing Ray cluster (needs the ray extra)",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="Ray cluster address (HOST:PORT, or 'auto'); without it --backend ray starts "
+        "a private local cluster",
+    )

@@ -1,0 +1,221 @@
+"""Summarise a benchmark run: per-method table, paired tests against a baseline, success curves."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rope_planning.benchmark.runner import RUN_MANIFEST, TRIALS_FILE
+from rope_planning.benchmark.statistics import compare_paired, success_curve, wilson_interval
+from rope_planning.benchmark.trial_log import TrialLog
+from rope_planning.errors import RopePlanningError
+
+SUCCESS_THRESHOLD = 0.05  # m, the tasks' goal tolerance
+CURVE_THRESHOLDS = np.round(np.linspace(0.0, 0.25, 251), 4)  # m
+DEFAULT_BASELINE = "no-classifier"
+
+
+@dataclasses.dataclass
+class MethodSummary:
+    method: str
+    n: int
+    successes: int
+    success_rate: float
+    ci_low: float  # 95 % Wilson interval of the success rate
+    ci_high: float
+    median_final_distance: float  # m
+    mean_time_s: float
+    mean_attempts: float
+    mean_recoveries: float
+
+
+@dataclasses.dataclass
+class Trial:
+    scene: str
+    method: str
+    final_distance: float  # m
+    time_s: float
+    attempts: int
+    recoveries: int
+
+
+def _trial(entry: dict[str, Any], where: str) -> Trial:
+    record = entry.get("record", entry)
+    try:
+        attempts = record.get("attempts", [])
+        return Trial(
+            scene=str(entry.get("scene", record.get("scene"))),
+            method=str(entry.get("method", record["method"])),
+            final_distance=float(record["final_distance"]),
+            time_s=float(record.get("time_s", entry.get("wall_s", float("nan")))),
+            attempts=len(attempts) if isinstance(attempts, list) else int(attempts),
+            recoveries=int(record.get("recoveries", 0)),
+        )
+    except (KeyError, TypeError, ValueError) as e:
+        raise RopePlanningError(f"{where}: trial without a usable {e}") from None
+
+
+def load_trials(path: str | Path) -> tuple[list[Trial], dict[str, Any], int]:
+    """Trials from a run folder (or a trials .jsonl file), its manifest ({} if none) and duplicates dropped.
+
+    A (scene, method) pair that occurs twice keeps its first trial.
+    """
+    path = Path(path)
+    file = path / TRIALS_FILE if path.is_dir() else path
+    if not file.exists():
+        raise RopePlanningError(f"no results at {file}")
+    manifest_path = file.parent / RUN_MANIFEST
+    manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else {}
+    trials, seen, duplicates = [], set(), 0
+    for i, entry in enumerate(TrialLog(file).read(), start=1):
+        trial = _trial(entry, f"{file} entry {i}")
+        if (trial.scene, trial.method) in seen:
+            duplicates += 1
+            continue
+        seen.add((trial.scene, trial.method))
+        trials.append(trial)
+    return trials, manifest, duplicates
+
+
+def summarize_method(
+    method: str, trials: Sequence[Trial], threshold: float = SUCCESS_THRESHOLD
+) -> MethodSummary:
+    dist = np.array([t.final_distance for t in trials], float)
+    k = int(np.sum(dist <= threshold))
+    lo, hi = wilson_interval(k, len(trials))
+    return MethodSummary(
+        method=method,
+        n=len(trials),
+        successes=k,
+        success_rate=k / len(trials),
+        ci_low=lo,
+        ci_high=hi,
+        median_final_distance=float(np.median(dist)),
+        mean_time_s=float(np.nanmean([t.time_s for t in trials])),
+        mean_attempts=float(np.mean([t.attempts for t in trials])),
+        mean_recoveries=float(np.mean([t.recoveries for t in trials])),
+    )
+
+
+def build_report(
+    trials: Sequence[Trial],
+    method_order: Sequence[str] = (),
+    threshold: float = SUCCESS_THRESHOLD,
+    baseline: str = DEFAULT_BASELINE,
+) -> dict[str, Any]:
+    """Everything `report` prints, as a JSON-serialisable dict."""
+    if not trials:
+        raise RopePlanningError("no finished trials to report")
+    by_method: dict[str, list[Trial]] = {}
+    for t in trials:
+        by_method.setdefault(t.method, []).append(t)
+    order = [m for m in method_order if m in by_method] + sorted(
+        m for m in by_method if m not in method_order
+    )
+    summaries = [summarize_method(m, by_method[m], threshold) for m in order]
+    comparisons = []
+    if baseline in by_method:
+        base = {t.scene: t for t in by_method[baseline]}
+        for m in order:
+            if m == baseline:
+                continue
+            pairs = [(t, base[t.scene]) for t in by_method[m] if t.scene in base]
+            if not pairs:
+                continue
+            dm = np.array([a.final_distance for a, _ in pairs])
+            db = np.array([b.final_distance for _, b in pairs])
+            comparisons.append(
+                dataclasses.asdict(compare_paired(m, baseline, dm <= threshold, db <= threshold, dm, db))
+            )
+    curves = {
+        m: success_curve([t.final_distance for t in by_method[m]], CURVE_THRESHOLDS).tolist() for m in order
+    }
+    return {
+        "threshold_m": threshold,
+        "baseline": baseline if baseline in by_method else None,
+        "methods": [dataclasses.asdict(s) for s in summaries],
+        "comparisons": comparisons,
+        "curve": {"thresholds_m": CURVE_THRESHOLDS.tolist(), "success": curves},
+    }
+
+
+def _p(value: float) -> str:
+    return "<0.001" if value < 0.001 else f"{value:.3f}"
+
+
+def markdown_table(report: dict[str, Any]) -> str:
+    """The per-method table, one row per method, in GitHub markdown."""
+    comps = {c["method"]: c for c in report["comparisons"]}
+    base = report["baseline"]
+    head = [
+        "method",
+        "n",
+        "success",
+        "95 % CI",
+        "median final dist (m)",
+        "mean time (s)",
+        "attempts",
+        "recoveries",
+    ]
+    if base:
+        head += [f"vs {base}: won/lost", "McNemar p", "Wilcoxon p"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for s in report["methods"]:
+        row = [
+            s["method"],
+            str(s["n"]),
+            f"{100 * s['success_rate']:.0f} %",
+            f"{100 * s['ci_low']:.0f}-{100 * s['ci_high']:.0f} %",
+            f"{s['median_final_distance']:.3f}",
+            f"{s['mean_time_s']:.1f}",
+            f"{s['mean_attempts']:.1f}",
+            f"{s['mean_recoveries']:.1f}",
+        ]
+        if base:
+            c = comps.get(s["method"])
+            row += (
+                [
+                    f"{c['only_method']}/{c['only_baseline']} of {c['n_pairs']}",
+                    _p(c["mcnemar_p"]),
+                    _p(c["wilcoxon_p"]),
+                ]
+                if c
+                else ["—", "—", "—"]
+            )
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def plot_success_curves(report: dict[str, Any], path: str | Path, title: str = "") -> None:
+    """Success rate versus goal threshold, one line per method; format from the suffix (.png, .svg)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    if path.suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise RopePlanningError(f"plot file must end in .png, .svg or .pdf, got {path.name}")
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+    thresholds = np.array(report["curve"]["thresholds_m"])
+    for method, values in report["curve"]["success"].items():
+        ax.plot(thresholds, 100 * np.array(values), label=method, lw=1.6)
+    ax.axvline(report["threshold_m"], color="0.6", ls="--", lw=1)
+    ax.set(
+        xlabel="goal threshold (m)",
+        ylabel="success (%)",
+        xlim=(0, thresholds[-1]),
+        ylim=(0, 101),
+        title=title or "success versus goal threshold",
+    )
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)

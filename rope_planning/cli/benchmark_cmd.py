@@ -1,0 +1,121 @@
+"""`rope-planning benchmark` (run a suite x methods, resumably) and `rope-planning suite` (make one)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from rope_planning.benchmark.runner import ERRORS_FILE, TRIALS_FILE, run_benchmark
+from rope_planning.benchmark.suites import FULL_SUITE_SIZE, SUITE_FIRST_SEED, load_suite, make_suite
+from rope_planning.benchmark.trial_functions import BUILTIN_TRIALS, resolve_trial_function
+from rope_planning.errors import RopePlanningError
+from rope_planning.parallel import add_backend_arguments
+from rope_planning.tasks import task_names
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "benchmark",
+        help="run every (scene, method) trial of a test suite, in parallel, resumably",
+        description="Run each method once on each scene of a suite. Every finished trial is "
+        f"appended to OUT/{TRIALS_FILE}; rerun the same command to resume a killed "
+        "run (finished trials are never repeated). Summarise with "
+        "`rope-planning report OUT`.",
+    )
+    p.add_argument(
+        "--task", required=True, help=f"task name ({', '.join(task_names())}); must match the suite"
+    )
+    p.add_argument("--suite", required=True, type=Path, help="suite folder, e.g. data/suites/dragging")
+    p.add_argument(
+        "--methods",
+        required=True,
+        help="comma-separated method names, e.g. classifier+recovery,no-classifier",
+    )
+    p.add_argument(
+        "--budget",
+        type=float,
+        default=180.0,
+        help="seconds of planning plus execution per trial (default 180)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="run seed; every method gets the same seed on a scene")
+    p.add_argument("--out", required=True, type=Path, help="run folder (created, or resumed if it exists)")
+    p.add_argument(
+        "--max-scenes",
+        type=int,
+        help="only the first N scenes of the suite (more can be added later into the same --out)",
+    )
+    p.add_argument("--models", help="trained model folder instead of the task's defaults in data/")
+    p.add_argument(
+        "--trial",
+        default="planner",
+        help=f"trial function: {', '.join(BUILTIN_TRIALS)} (synthetic/noop plan nothing: for "
+        "testing and overhead), or MODULE:FUNCTION",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_backend_arguments(p)
+    p.set_defaults(func=run)
+
+    s = sub.add_parser(
+        "suite",
+        help="generate a fixed, seeded test-scene suite",
+        description="Write N cluttered scenes with seeds FIRST_SEED, FIRST_SEED+1, ... and a "
+        "suite.json manifest with their checksums. The same arguments always give "
+        "the same files.",
+    )
+    s.add_argument("--task", required=True, help=f"task name ({', '.join(task_names())})")
+    s.add_argument(
+        "--scenes", type=int, default=FULL_SUITE_SIZE, help=f"number of scenes (default {FULL_SUITE_SIZE})"
+    )
+    s.add_argument("--first-seed", type=int, default=SUITE_FIRST_SEED)
+    s.add_argument("--out", required=True, type=Path, help="suite folder to write")
+    s.set_defaults(func=run_suite)
+
+
+def run(args: argparse.Namespace) -> int:
+    suite = load_suite(args.suite)
+    if suite.task != args.task:
+        raise RopePlanningError(f"suite {args.suite} holds {suite.task!r} scenes, not {args.task!r}")
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    if args.max_scenes is not None and args.max_scenes < 1:
+        raise RopePlanningError(f"--max-scenes must be at least 1, got {args.max_scenes}")
+    trial_fn = resolve_trial_function(args.trial, args.models)
+    check = getattr(trial_fn, "check_methods", None)
+    if check:
+        check(methods)
+    summary = run_benchmark(
+        suite,
+        methods,
+        args.out,
+        trial_fn,
+        trial_function_name=args.trial,
+        budget_s=args.budget,
+        seed=args.seed,
+        workers=args.workers,
+        backend=args.backend,
+        address=args.address,
+        max_scenes=args.max_scenes,
+        progress=not args.quiet,
+    )
+    done = summary.already_done + summary.finished
+    print(
+        f"{args.out}: {done}/{summary.total} trials finished ({summary.finished} now, "
+        f"{summary.already_done} before) in {summary.wall_s:.1f} s; report: rope-planning report {args.out}"
+    )
+    if summary.errors:
+        print(
+            f"rope-planning benchmark: {summary.errors} trial(s) raised, see {args.out / ERRORS_FILE}; "
+            "rerun the same command to retry them",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def run_suite(args: argparse.Namespace) -> int:
+    suite = make_suite(args.task, args.out, n_scenes=args.scenes, first_seed=args.first_seed)
+    print(
+        f"wrote {args.out}: {len(suite)} {suite.task} scenes (seeds {args.first_seed}-"
+        f"{args.first_seed + len(suite) - 1}), suite id {suite.suite_id}"
+    )
+    return 0
