@@ -29,7 +29,7 @@ def measure(task_name: str, sim: SimConfig, n_actions: int, seed: int = 0, per_s
     sim_time = 0.0
     for k in range(0, n_actions, per_scene):
         scene = generate_scene(task, "cluttered", seed=seed * 10_000 + k)
-        env = RopeEnv(task, scene)
+        env = RopeEnv(task, scene, measure_penetration=True)
         state, _ = env.reset()
         world = scene.collision_world()
         action = None

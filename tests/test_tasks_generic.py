@@ -36,7 +36,7 @@ def test_state_layout(task):
 
 def test_rollout_shapes_finite_bounds(task):
     scene = generate_scene(task, "cluttered", seed=3)
-    env = RopeEnv(task, scene)
+    env = RopeEnv(task, scene, measure_penetration=True)
     state, info = env.reset(seed=0)
     assert state.shape == (task.state_dim,)
     np.testing.assert_allclose(state, scene.start, atol=1e-6)

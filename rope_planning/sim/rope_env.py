@@ -22,7 +22,7 @@ class StepHealth:
     finite: bool
     stretch: float  # max relative edge stretch over the action's end state
     speed: float  # max rope point speed at the end of the action (m/s)
-    penetration: float  # max depth (m) of a rope capsule surface inside an obstacle
+    penetration: float  # max depth (m) of a rope capsule surface inside an obstacle (nan: not measured)
     weld_error: float  # max distance (m) between a gripper and the rope point it holds
 
     def stable(self, max_stretch: float, max_speed: float) -> bool:
@@ -37,8 +37,9 @@ class RopeEnv:
     within the task's goal tolerance, and `info["stable"]` false after a NaN/explosion/overstretch.
     """
 
-    def __init__(self, task: Task, scene: Any | None = None):
+    def __init__(self, task: Task, scene: Any | None = None, measure_penetration: bool = False):
         self.task = task
+        self.measure_penetration = measure_penetration
         self.scene = None
         self.model: mujoco.MjModel | None = None
         self.data: mujoco.MjData | None = None
@@ -130,9 +131,10 @@ class RopeEnv:
             return StepHealth(False, float("inf"), float("inf"), float("inf"), float("inf"))
         edges = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         stretch = float(np.max(np.abs(edges / self.task.rope.spacing - 1.0)))
-        pen = 0.0
-        if self._obstacles:
-            pen = float(max(0.0, np.max(self.task.rope.radius - scene_sdf(pts, self._obstacles))))
+        pen = float("nan")
+        if self.measure_penetration:
+            pen = float(max(0.0, np.max(self.task.rope.radius - scene_sdf(pts, self._obstacles)))) \
+                if self._obstacles else 0.0
         weld = float(np.linalg.norm(d.mocap_pos - pts[held_points(self.task)], axis=1).max())
         return StepHealth(True, stretch, float(np.linalg.norm(vel, axis=1).max()), pen, weld)
 

@@ -41,7 +41,7 @@ class RopeConfig:
 class SimConfig:
     """Simulator settings, chosen by measurement (see docs/physics.md)."""
 
-    timestep: float = 0.004  # s
+    timestep: float = 0.008  # s
     integrator: str = "implicitfast"
     iterations: int = 30
     equality_solref: tuple[float, float] = (0.01, 1.0)  # gripper-rope `connect` weld
