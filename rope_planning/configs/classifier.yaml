@@ -1,0 +1,16 @@
+# Reliability classifier with the cheap environment encoding: signed distance (and its gradient)
+# at the current and predicted rope points and grippers, fed with the states and action to an MLP.
+kind: classifier
+encoder: sdf           # sdf | grid
+hidden: [128, 128]
+threshold: null        # label threshold on ||true - predicted|| of the rope vector (m); null = task default
+start_threshold: null  # drop windows whose start already disagrees by more than this; null = threshold
+use_disagreement: true
+sdf_gradient: true
+train:
+  lr: 0.001
+  batch_size: 64
+  max_epochs: 60
+  patience: 8
+  val_fraction: 0.2
+  seed: 0

@@ -1,0 +1,17 @@
+# Residual dynamics, ensemble of 4 (the planner's default model). See docs/models.md.
+kind: dynamics
+variant: ensemble      # deterministic | gaussian | ensemble | dropout
+residual: true
+hidden: [256, 256]
+ensemble_size: 4
+dropout: 0.0
+env_features: false
+train:
+  horizon: 5           # rollout loss over this many steps
+  lr: 0.001
+  batch_size: 64
+  max_epochs: 60
+  patience: 8
+  val_fraction: 0.15
+  weight_decay: 0.0
+  seed: 0

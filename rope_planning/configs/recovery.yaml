@@ -1,0 +1,12 @@
+# Recovery network: predicts the fraction of 32 sampled actions the classifier accepts after this action.
+kind: recovery
+hidden: [128, 128]
+n_samples: 32          # actions sampled per state to label "stuck" and the recovery probability
+positive_weight: null  # null = n_negative / n_positive
+train:
+  lr: 0.001
+  batch_size: 64
+  max_epochs: 60
+  patience: 8
+  val_fraction: 0.2
+  seed: 0

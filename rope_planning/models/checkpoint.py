@@ -1,0 +1,116 @@
+"""Self-describing checkpoints: one safetensors file whose header carries JSON metadata.
+
+Metadata: format version, model kind, config, task config, state/action sizes, dataset id,
+package version, and a SHA-256 over the metadata and every tensor, so an edited or truncated file
+is refused. Loading never unpickles: tensors come from safetensors, metadata from JSON.
+A run directory holds `model.safetensors`, `config.yaml` and `metrics.jsonl`; every loader accepts
+the directory or the file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+from safetensors import safe_open
+from safetensors.torch import save_file
+
+from rope_planning.errors import RopePlanningError
+from rope_planning.tasks import Task, task_from_config
+from rope_planning.version import __version__
+
+FORMAT_VERSION = 1
+CHECKPOINT_NAME = "model.safetensors"
+META_KEY = "rope_planning"
+
+
+class CheckpointError(RopePlanningError):
+    """A checkpoint that cannot be used: missing, corrupted, tampered, or for another task/model."""
+
+
+def checkpoint_path(path: str | Path) -> Path:
+    """A run directory or checkpoint file -> the checkpoint file."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / CHECKPOINT_NAME
+    if not p.is_file():
+        raise CheckpointError(f"no checkpoint at {path} (expected a run directory with {CHECKPOINT_NAME} "
+                              "or a .safetensors file)")
+    return p
+
+
+def _digest(meta: dict[str, Any], tensors: dict[str, torch.Tensor]) -> str:
+    h = hashlib.sha256(json.dumps(meta, sort_keys=True).encode())
+    for name in sorted(tensors):
+        t = tensors[name].detach().contiguous().cpu()
+        h.update(name.encode())
+        h.update(str(tuple(t.shape)).encode())
+        h.update(t.numpy().tobytes())
+    return h.hexdigest()
+
+
+def save_checkpoint(path: str | Path, kind: str, tensors: dict[str, torch.Tensor], task: Task,
+                    config: dict[str, Any], dataset_id: str, extra: dict[str, Any] | None = None) -> Path:
+    """Write `tensors` (float32 weights and normalisation buffers) with their metadata; returns the file."""
+    p = Path(path)
+    if p.suffix != ".safetensors":
+        p.mkdir(parents=True, exist_ok=True)
+        p = p / CHECKPOINT_NAME
+    meta = {
+        "format_version": FORMAT_VERSION,
+        "kind": kind,
+        "package_version": __version__,
+        "task": task.config(),
+        "state_dim": task.state_dim,
+        "action_dim": task.action_dim,
+        "dataset_id": dataset_id,
+        "config": config,
+        "extra": extra or {},
+    }
+    tensors = {k: v.detach().contiguous().cpu() for k, v in tensors.items()}
+    meta["sha256"] = _digest(meta, tensors)
+    tmp = p.with_name(p.name + ".tmp")
+    save_file(tensors, str(tmp), metadata={META_KEY: json.dumps(meta)})
+    tmp.replace(p)
+    return p
+
+
+def load_checkpoint(path: str | Path, kind: str, task: Task | None = None
+                    ) -> tuple[dict[str, torch.Tensor], dict[str, Any], Task]:
+    """-> (tensors, metadata, task) after checking integrity, model kind and (if given) the task."""
+    p = checkpoint_path(path)
+    try:
+        with safe_open(str(p), framework="pt") as f:
+            header = f.metadata() or {}
+            tensors = {k: f.get_tensor(k) for k in f.keys()}
+    except Exception as e:  # safetensors raises several types for a damaged header or body
+        raise CheckpointError(f"{p}: not a readable safetensors checkpoint ({e})") from None
+    try:
+        meta = json.loads(header[META_KEY])
+    except (KeyError, json.JSONDecodeError):
+        raise CheckpointError(f"{p}: no rope_planning metadata in the checkpoint header") from None
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise CheckpointError(f"{p}: checkpoint format {meta.get('format_version')} is not supported "
+                              f"(this version reads format {FORMAT_VERSION})")
+    stored = meta.pop("sha256", None)
+    if stored != _digest(meta, tensors):
+        raise CheckpointError(f"{p}: checksum mismatch, the checkpoint was modified or damaged")
+    if meta.get("kind") != kind:
+        raise CheckpointError(f"{p}: is a {meta.get('kind')!r} checkpoint, expected {kind!r}")
+    saved_task = task_from_config(meta["task"])
+    if task is not None:
+        if task.name != saved_task.name:
+            raise CheckpointError(f"{p}: trained for task {saved_task.name!r}, not {task.name!r}")
+        if (task.state_dim, task.action_dim) != (meta["state_dim"], meta["action_dim"]):
+            raise CheckpointError(f"{p}: trained for state/action size {meta['state_dim']}/{meta['action_dim']}, "
+                                  f"task has {task.state_dim}/{task.action_dim}")
+    return tensors, meta, task or saved_task
+
+
+def read_metadata(path: str | Path) -> dict[str, Any]:
+    """Checkpoint metadata without verifying or loading the weights (for listings)."""
+    with safe_open(str(checkpoint_path(path)), framework="pt") as f:
+        return json.loads((f.metadata() or {})[META_KEY])

@@ -1,0 +1,189 @@
+"""Typed configuration of the learned models, loadable from named YAML presets with overrides.
+
+A preset is a YAML file in `rope_planning/configs/` (`dynamics`, `full_dynamics`, `classifier`,
+`classifier_grid`, `recovery`, ...) or any path. Overrides are `key=value` strings, with dotted
+keys for the training section: `hidden=[512,512]`, `train.horizon=10`, `variant=gaussian`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from rope_planning.errors import RopePlanningError
+
+DYNAMICS_VARIANTS = ("deterministic", "gaussian", "ensemble", "dropout")
+CLASSIFIER_ENCODERS = ("sdf", "grid")
+
+
+class ConfigError(RopePlanningError, ValueError):
+    """A model configuration that cannot be used (unknown preset, key or value)."""
+
+
+@dataclass
+class TrainConfig:
+    """Optimisation settings shared by all three networks."""
+
+    horizon: int = 5  # rollout loss horizon (steps); dynamics only
+    lr: float = 1e-3
+    batch_size: int = 64
+    max_epochs: int = 60
+    patience: int = 8  # early stopping: epochs without validation improvement
+    val_fraction: float = 0.15  # of trajectories held out for validation
+    weight_decay: float = 0.0
+    seed: int = 0
+    max_minutes: float = 0.0  # wall-clock cap on training; 0 = none
+
+    def __post_init__(self) -> None:
+        if self.horizon < 1 or self.batch_size < 1 or self.max_epochs < 1:
+            raise ConfigError("train.horizon, train.batch_size and train.max_epochs must be >= 1")
+        if not 0.0 < self.val_fraction < 1.0:
+            raise ConfigError(f"train.val_fraction must be in (0, 1), got {self.val_fraction}")
+
+
+@dataclass
+class DynamicsConfig:
+    """Residual MLP dynamics s' = s + f(s, a) in the task's local frame."""
+
+    kind: str = "dynamics"
+    variant: str = "ensemble"
+    residual: bool = True
+    hidden: list[int] = field(default_factory=lambda: [256, 256])
+    ensemble_size: int = 4  # members (ensemble) or MC samples (dropout)
+    dropout: float = 0.0
+    env_features: bool = False  # "full dynamics": signed distance at rope points and grippers as input
+    min_log_var: float = -14.0  # gaussian head clamp (normalised units)
+    max_log_var: float = 2.0
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def __post_init__(self) -> None:
+        if self.variant not in DYNAMICS_VARIANTS:
+            raise ConfigError(f"unknown dynamics variant {self.variant!r} (one of {', '.join(DYNAMICS_VARIANTS)})")
+        if self.variant == "dropout" and not 0.0 < self.dropout < 1.0:
+            raise ConfigError("variant 'dropout' needs 0 < dropout < 1")
+        if self.ensemble_size < 1:
+            raise ConfigError("ensemble_size must be >= 1")
+
+    @property
+    def members(self) -> int:
+        """Number of weight sets stored (1 unless an ensemble)."""
+        return self.ensemble_size if self.variant == "ensemble" else 1
+
+
+@dataclass
+class ClassifierConfig:
+    """Reliability classifier: p(dynamics prediction within `threshold` of the truth)."""
+
+    kind: str = "classifier"
+    encoder: str = "sdf"
+    hidden: list[int] = field(default_factory=lambda: [128, 128])
+    threshold: float | None = None  # m, on the flattened rope vector; None = task default
+    start_threshold: float | None = None  # m; None = threshold
+    use_disagreement: bool = True
+    sdf_gradient: bool = True
+    grid_shape: list[int] | None = None
+    grid_resolution: float | None = None
+    conv_channels: list[int] = field(default_factory=lambda: [8, 16])
+    train: TrainConfig = field(default_factory=lambda: TrainConfig(val_fraction=0.2))
+
+    def __post_init__(self) -> None:
+        if self.encoder not in CLASSIFIER_ENCODERS:
+            raise ConfigError(f"unknown classifier encoder {self.encoder!r} (one of {', '.join(CLASSIFIER_ENCODERS)})")
+
+
+@dataclass
+class RecoveryConfig:
+    """Recovery network: predicted fraction of sampled actions accepted after taking this action."""
+
+    kind: str = "recovery"
+    hidden: list[int] = field(default_factory=lambda: [128, 128])
+    n_samples: int = 32
+    positive_weight: float | None = None  # None = n_negative / n_positive
+    train: TrainConfig = field(default_factory=lambda: TrainConfig(val_fraction=0.2))
+
+
+CONFIG_TYPES: dict[str, type] = {"dynamics": DynamicsConfig, "classifier": ClassifierConfig,
+                                 "recovery": RecoveryConfig}
+
+# Label thresholds of the reference (m, flattened rope vector); see REFERENCE.md.
+DEFAULT_THRESHOLDS = {"dragging": 0.065, "dual": 0.04}
+
+
+def preset_names() -> list[str]:
+    return sorted(p.name[:-5] for p in resources.files("rope_planning.configs").iterdir()
+                  if p.name.endswith(".yaml"))
+
+
+def _read_preset(name_or_path: str | Path) -> dict[str, Any]:
+    path = Path(name_or_path)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        if not path.exists():
+            raise ConfigError(f"config file not found: {path}")
+        text = path.read_text()
+    else:
+        res = resources.files("rope_planning.configs").joinpath(f"{name_or_path}.yaml")
+        if not res.is_file():
+            raise ConfigError(f"unknown config preset {name_or_path!r} (presets: {', '.join(preset_names())})")
+        text = res.read_text()
+    data = yaml.safe_load(text) or {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"config {name_or_path}: expected a mapping")
+    return data
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """`["a=1", "train.lr=3e-4"]` applied to a nested dict (values parsed as YAML)."""
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"override {item!r} is not key=value")
+        key, value = item.split("=", 1)
+        parts = key.strip().split(".")
+        node = out
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"override {item!r}: {p} is not a section")
+        node[parts[-1]] = yaml.safe_load(value)
+    return out
+
+
+def config_from_dict(data: dict[str, Any], kind: str | None = None) -> Any:
+    """Build the typed config; unknown keys are refused with their names."""
+    kind = kind or data.get("kind")
+    if kind not in CONFIG_TYPES:
+        raise ConfigError(f"config needs kind one of {', '.join(CONFIG_TYPES)}, got {kind!r}")
+    if data.get("kind", kind) != kind:
+        raise ConfigError(f"config is for a {data['kind']!r} model, expected {kind!r}")
+    cls = CONFIG_TYPES[kind]
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(data) - names
+    if unknown:
+        raise ConfigError(f"unknown {kind} config key(s): {', '.join(sorted(unknown))}")
+    train = data.get("train") or {}
+    if not isinstance(train, dict):
+        raise ConfigError("config section 'train' must be a mapping")
+    train_names = {f.name for f in dataclasses.fields(TrainConfig)}
+    if set(train) - train_names:
+        raise ConfigError(f"unknown train config key(s): {', '.join(sorted(set(train) - train_names))}")
+    base_train = dataclasses.asdict(cls().train)
+    try:
+        fields = {k: v for k, v in data.items() if k != "train"} | {"kind": kind}
+        return cls(**fields, train=TrainConfig(**(base_train | train)))
+    except TypeError as e:
+        raise ConfigError(f"invalid {kind} config: {e}") from None
+
+
+def load_config(kind: str, preset: str | Path | None = None, overrides: list[str] | None = None) -> Any:
+    """Typed config of `kind` from a preset name or YAML path (default: the preset named `kind`)."""
+    data = _read_preset(preset or kind)
+    return config_from_dict(apply_overrides(data, overrides or []), kind)
+
+
+def config_to_dict(config: Any) -> dict[str, Any]:
+    return dataclasses.asdict(config)

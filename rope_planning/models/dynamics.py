@@ -1,0 +1,206 @@
+"""Learned rope dynamics s' = s + f(s, a) (residual) in the task's local frame, with uncertainty.
+
+Variants (DynamicsConfig.variant): `deterministic` (MSE), `gaussian` (mean and log-variance, NLL),
+`ensemble` (K members in one batched call; disagreement = trace of the members' covariance) and
+`dropout` (K MC-dropout samples). `env_features` adds the signed distance of the obstacles at the
+gripper and rope points to the input: the "full dynamics" baseline.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+from torch import nn
+
+from rope_planning.geometry.obstacles import Obstacle
+from rope_planning.models.checkpoint import load_checkpoint, save_checkpoint
+from rope_planning.models.config import DynamicsConfig, config_from_dict, config_to_dict
+from rope_planning.models.features import from_local, sdf_feature_dim, sdf_features, to_local
+from rope_planning.models.networks import EnsembleMLP, Normalizer
+from rope_planning.tasks import Task
+
+
+class Frame(Protocol):
+    """Maps global states [..., D] to the model's frame and back (origin may be None)."""
+
+    def to_local(self, states: Any) -> tuple[Any, Any]: ...
+
+    def from_local(self, local: Any, origin: Any) -> Any: ...
+
+
+class IdentityFrame:
+    """No frame change: for plain vector systems (e.g. the linear test system)."""
+
+    def to_local(self, states: Any) -> tuple[Any, Any]:
+        return states, None
+
+    def from_local(self, local: Any, origin: Any) -> Any:
+        return local
+
+
+class TaskFrame:
+    """The task's translation-invariant frame: every point relative to `task.local_origin`."""
+
+    def __init__(self, task: Task):
+        self.task = task
+
+    def to_local(self, states: Any) -> tuple[Any, Any]:
+        return to_local(self.task, states)
+
+    def from_local(self, local: Any, origin: Any) -> Any:
+        return from_local(self.task, local, origin)
+
+
+class DynamicsNet(nn.Module):
+    """One step in the model frame with normalisation: x [K, B, D], u [B, A], env [K, B, E] or None
+    -> (next x [K, B, D], log-variance [K, B, D] in normalised units or None)."""
+
+    def __init__(self, state_dim: int, action_dim: int, config: DynamicsConfig, env_dim: int = 0):
+        super().__init__()
+        self.config = config
+        self.state_dim = state_dim
+        in_dim = state_dim + action_dim + env_dim
+        out_dim = state_dim * (2 if config.variant == "gaussian" else 1)
+        self.mlp = EnsembleMLP(in_dim, out_dim, config.hidden, config.members, config.dropout, config.train.seed)
+        self.in_norm = Normalizer(in_dim)
+        self.out_norm = Normalizer(state_dim)
+
+    def fit_normalizers(self, x: np.ndarray, u: np.ndarray, env: np.ndarray | None, x_next: np.ndarray) -> None:
+        """Statistics from model-frame transitions x [M, D], u [M, A], env [M, E], x' [M, D]."""
+        parts = [x, u] + ([env] if env is not None else [])
+        self.in_norm.fit(np.concatenate(parts, axis=1))
+        self.out_norm.fit(x_next - x if self.config.residual else x_next)
+
+    def forward(self, x: torch.Tensor, u: torch.Tensor, env: torch.Tensor | None = None
+                ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        k = x.shape[0]
+        parts = [x, u.expand(k, *u.shape[-2:])] + ([env] if env is not None else [])
+        z = self.in_norm(torch.cat(parts, dim=-1))
+        if self.config.variant == "dropout" and self.mlp.members == 1 and k > 1:
+            out = self.mlp(z.reshape(1, -1, z.shape[-1])).reshape(k, z.shape[1], -1)
+        else:
+            out = self.mlp(z)
+        log_var = None
+        if self.config.variant == "gaussian":
+            out, log_var = out[..., : self.state_dim], out[..., self.state_dim:]
+            log_var = log_var.clamp(self.config.min_log_var, self.config.max_log_var)
+        delta = self.out_norm.inverse(out)
+        return (x + delta if self.config.residual else delta), log_var
+
+    @property
+    def samples(self) -> int:
+        """Parallel predictions per query: ensemble members or MC-dropout samples."""
+        if self.config.variant in ("ensemble", "dropout"):
+            return self.config.ensemble_size
+        return 1
+
+
+def rollout(net: DynamicsNet, frame: Frame, start: torch.Tensor, actions: torch.Tensor,
+            env_fn: Any = None) -> tuple[torch.Tensor, list[torch.Tensor | None]]:
+    """Predict H steps from global start [B, D] under actions [B, H, A].
+
+    Returns (global states [K, B, H, D], per-step log-variances). `env_fn(step, states [K*B, D]
+    numpy) -> [K*B, E]` supplies environment features at the (predicted) states of each step.
+    """
+    k = net.samples
+    s = start.unsqueeze(0).expand(k, *start.shape)
+    out, log_vars = [], []
+    for h in range(actions.shape[1]):
+        local, origin = frame.to_local(s)
+        env = None
+        if env_fn is not None:
+            flat = s.detach().reshape(-1, s.shape[-1]).cpu().numpy()
+            env = torch.as_tensor(env_fn(h, flat), dtype=s.dtype).reshape(k, s.shape[1], -1)
+        nxt, log_var = net(local, actions[:, h], env)
+        s = frame.from_local(nxt, origin)
+        out.append(s)
+        log_vars.append(log_var)
+    return torch.stack(out, dim=2), log_vars
+
+
+class LearnedDynamics:
+    """A trained dynamics model for one task; implements `DynamicsModel` (numpy in, numpy out)."""
+
+    kind = "dynamics"
+
+    def __init__(self, task: Task, config: DynamicsConfig, dataset_id: str = ""):
+        self.task = task
+        self.config = config
+        self.dataset_id = dataset_id
+        self.meta: dict[str, Any] = {}  # checkpoint metadata once loaded
+        env_dim = sdf_feature_dim(task, gradient=True) if config.env_features else 0
+        self.net = DynamicsNet(task.state_dim, task.action_dim, config, env_dim)
+        self.frame = TaskFrame(task)
+        self.net.eval()
+
+    @property
+    def task_name(self) -> str:
+        return self.task.name
+
+    def env_fn(self, obstacles: Any) -> Any:
+        """Environment feature function for `rollout`, or None when the model ignores obstacles."""
+        if not self.config.env_features:
+            return None
+        return lambda step, states: sdf_features(self.task, states, obstacles, gradient=True)
+
+    def _check(self, states: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        states = np.asarray(states, dtype=np.float32)
+        actions = np.asarray(actions, dtype=np.float32)
+        if states.ndim != 2 or states.shape[1] != self.task.state_dim:
+            raise ValueError(f"states must be [B, {self.task.state_dim}], got {states.shape}")
+        if actions.shape != (states.shape[0], self.task.action_dim):
+            raise ValueError(f"actions must be [{states.shape[0]}, {self.task.action_dim}], got {actions.shape}")
+        return states, actions
+
+    @torch.no_grad()
+    def samples(self, states: np.ndarray, actions: np.ndarray, obstacles: list[Obstacle] | None = None
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+        """-> (K sampled next states [K, B, S], aleatoric variance [K, B, S] in m^2 or None)."""
+        states, actions = self._check(states, actions)
+        self.net.mlp.mc_dropout = self.config.variant == "dropout"
+        try:
+            env_fn = self.env_fn(obstacles if obstacles is not None else [])
+            pred, log_vars = rollout(self.net, self.frame, torch.from_numpy(states),
+                                     torch.from_numpy(actions)[:, None], env_fn)
+        finally:
+            self.net.mlp.mc_dropout = False
+        var = None
+        if log_vars[0] is not None:
+            var = (log_vars[0].exp() * self.net.out_norm.std ** 2).numpy()
+        return pred[:, :, 0].numpy(), var
+
+    def predict_distribution(self, states: np.ndarray, actions: np.ndarray,
+                             obstacles: list[Obstacle] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """-> (mean [B, S], predictive variance [B, S] (m^2, epistemic + aleatoric), disagreement [B] (m^2))."""
+        samples, aleatoric = self.samples(states, actions, obstacles)
+        mean = samples.mean(0)
+        epistemic = samples.var(0)
+        total = epistemic + (aleatoric.mean(0) if aleatoric is not None else 0.0)
+        return mean, total, epistemic.sum(-1)
+
+    def predict(self, states: np.ndarray, actions: np.ndarray,
+                obstacles: list[Obstacle] | None = None) -> np.ndarray:
+        """[B, S], [B, A] -> [B, S] (ensemble / MC mean)."""
+        return self.samples(states, actions, obstacles)[0].mean(0)
+
+    def predict_with_uncertainty(self, states: np.ndarray, actions: np.ndarray,
+                                 obstacles: list[Obstacle] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        mean, _, disagreement = self.predict_distribution(states, actions, obstacles)
+        return mean, disagreement
+
+    # ---- persistence -----------------------------------------------------------------
+    def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
+        return save_checkpoint(path, self.kind, self.net.state_dict(), self.task, config_to_dict(self.config),
+                               self.dataset_id, extra)
+
+
+def load_dynamics(path: str | Path, task: Task | None = None) -> LearnedDynamics:
+    """Load a dynamics (or full-dynamics) run directory or checkpoint; refuses another task."""
+    tensors, meta, task = load_checkpoint(path, LearnedDynamics.kind, task)
+    model = LearnedDynamics(task, config_from_dict(meta["config"], "dynamics"), meta["dataset_id"])
+    model.net.load_state_dict(tensors)
+    model.meta = meta
+    return model

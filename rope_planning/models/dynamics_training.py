@@ -1,0 +1,133 @@
+"""Training of the dynamics models: multi-step rollout loss on trajectory windows, early stopping.
+
+`train_dynamics` works on rope datasets (TrajectorySet); `fit_vector_dynamics` trains the same
+network on plain vector systems (the linear test system) with the identity frame.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from rope_planning.models.config import DynamicsConfig, config_to_dict
+from rope_planning.models.dynamics import DynamicsNet, Frame, IdentityFrame, LearnedDynamics, rollout
+from rope_planning.models.features import per_sample_obstacles, points, sdf_features
+from rope_planning.models.training import FitResult, fit, prepare_run_dir
+from rope_planning.models.trajectories import TrajectorySet, split_indices, window_scene_index, windows
+
+
+@dataclass
+class WindowData:
+    """Training windows: starts [W, D], actions [W, H, A], targets [W, H, D] (torch float32)."""
+
+    starts: torch.Tensor
+    actions: torch.Tensor
+    targets: torch.Tensor
+    obstacles: list[list[Any]] | None = None  # per window, for environment features
+    start_env: np.ndarray | None = None  # [W, E] features at the true starts (precomputed)
+
+    def __len__(self) -> int:
+        return len(self.starts)
+
+
+def rollout_loss(net: DynamicsNet, frame: Frame, data: WindowData, idx: np.ndarray, env_fn: Any = None
+                 ) -> torch.Tensor:
+    """Mean over members, windows, steps and coordinates of the squared error in units of the
+    output normalisation (MSE), or of the Gaussian negative log-likelihood for `gaussian`."""
+    pred, log_vars = rollout(net, frame, data.starts[idx], data.actions[idx], env_fn)
+    err = (pred - data.targets[idx].unsqueeze(0)) / net.out_norm.std
+    if net.config.variant != "gaussian":
+        return (err ** 2).mean()
+    log_var = torch.stack(log_vars, dim=2)
+    return (0.5 * (log_var + err ** 2 * torch.exp(-log_var))).mean()
+
+
+def _window_env_fn(task: Any, data: WindowData, idx: np.ndarray, members: int) -> Any:
+    obstacles = [data.obstacles[i] for i in idx] * members
+
+    def env_fn(step: int, states: np.ndarray) -> np.ndarray:
+        if step == 0:
+            return np.tile(data.start_env[idx], (members, 1))
+        return sdf_features(task, states, obstacles, gradient=True)
+
+    return env_fn
+
+
+def make_windows(data: TrajectorySet, horizon: int, env: bool) -> WindowData:
+    starts, acts, targets = windows(data.states, data.actions, horizon)
+    out = WindowData(torch.from_numpy(starts), torch.from_numpy(acts), torch.from_numpy(targets))
+    if env:
+        traj = window_scene_index(len(data), data.steps, horizon)
+        out.obstacles = [data.scenes[i].obstacles for i in traj]
+        out.start_env = sdf_features(data.task, starts, out.obstacles, gradient=True)
+    return out
+
+
+def fit_normalizers(model: LearnedDynamics, data: TrajectorySet) -> None:
+    """Input/output statistics from every one-step transition of `data`, in the task frame."""
+    s = data.states[:, :-1].reshape(-1, data.task.state_dim)
+    s_next = data.states[:, 1:].reshape(-1, data.task.state_dim)
+    u = data.actions.reshape(-1, data.task.action_dim)
+    x, origin = model.frame.to_local(s)
+    x_next = (points(data.task, s_next) - origin[:, None, :]).reshape(s_next.shape)  # in the current frame
+    env = None
+    if model.config.env_features:
+        obstacles = [sc.obstacles for sc in data.scenes for _ in range(data.steps)]
+        env = sdf_features(data.task, s, per_sample_obstacles(obstacles, len(s)), gradient=True)
+    model.net.fit_normalizers(x, u, env, x_next)
+
+
+def train_dynamics(data: TrajectorySet, config: DynamicsConfig, out: str | Path | None = None,
+                   progress: bool = True) -> tuple[LearnedDynamics, FitResult]:
+    """Train on `data` (trajectory-level validation split); with `out`, write the run directory."""
+    torch.manual_seed(config.train.seed)
+    model = LearnedDynamics(data.task, config, data.dataset_id)
+    train_idx, val_idx = split_indices(len(data), config.train.val_fraction, config.train.seed)
+    train, val = data.subset(train_idx), data.subset(val_idx)
+    fit_normalizers(model, train)
+    tw = make_windows(train, config.train.horizon, config.env_features)
+    vw = make_windows(val, config.train.horizon, config.env_features)
+    members = model.net.samples if config.variant == "ensemble" else 1
+
+    def loss_on(w: WindowData) -> Any:
+        def loss(idx: np.ndarray) -> torch.Tensor:
+            env_fn = _window_env_fn(data.task, w, idx, members) if config.env_features else None
+            return rollout_loss(model.net, model.frame, w, idx, env_fn)
+        return loss
+
+    run = None
+    if out is not None:
+        run = prepare_run_dir(out, config_to_dict(config), {
+            "dataset_id": data.dataset_id, "task": data.task.name, "trajectories": len(data),
+            "steps": data.steps, "val_trajectories": val_idx.tolist()})
+    result = fit(model.net, loss_on(tw), len(tw), len(vw), config.train, val_loss_fn=loss_on(vw),
+                 log_path=run / "metrics.jsonl" if run else None, desc=f"dynamics ({config.variant})",
+                 progress=progress)
+    if run is not None:
+        model.save(run, extra={"val_trajectories": val_idx.tolist(), "train_seconds": round(result.seconds, 2),
+                               "best_epoch": result.best_epoch, "windows": len(tw)})
+    return model, result
+
+
+def fit_vector_dynamics(x: np.ndarray, u: np.ndarray, x_next: np.ndarray, config: DynamicsConfig,
+                        progress: bool = False) -> tuple[DynamicsNet, FitResult, list[float]]:
+    """Train a DynamicsNet on one-step transitions of a vector system x [M, D], u [M, A], x' [M, D]
+    (last 20 % held out). Returns the net, the fit result and the validation loss per epoch."""
+    net = DynamicsNet(x.shape[1], u.shape[1], config)
+    net.fit_normalizers(x, u, None, x_next)
+    n_val = max(1, len(x) // 5)
+    t = [torch.as_tensor(a, dtype=torch.float32)[:, None] for a in (x, u, x_next)]
+    tw = WindowData(t[0][n_val:, 0], t[1][n_val:], t[2][n_val:])
+    vw = WindowData(t[0][:n_val, 0], t[1][:n_val], t[2][:n_val])
+    frame = IdentityFrame()
+    started = time.perf_counter()
+    result = fit(net, lambda i: rollout_loss(net, frame, tw, i), len(tw), len(vw), config.train,
+                 val_loss_fn=lambda i: rollout_loss(net, frame, vw, i), desc="vector dynamics",
+                 progress=progress)
+    result.seconds = time.perf_counter() - started
+    return net, result, [row["val_loss"] for row in result.history]

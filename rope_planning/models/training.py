@@ -1,0 +1,101 @@
+"""The one training loop: minibatches, validation, early stopping, progress bar, metrics log, run dir."""
+
+from __future__ import annotations
+
+import copy
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+import yaml
+from torch import nn
+from tqdm import tqdm
+
+from rope_planning.models.config import TrainConfig
+
+LossFn = Callable[[np.ndarray], torch.Tensor]
+
+
+@dataclass
+class FitResult:
+    best_epoch: int
+    best_val_loss: float
+    epochs: int
+    seconds: float
+    history: list[dict[str, float]] = field(default_factory=list)
+
+
+def fit(module: nn.Module, loss_fn: LossFn, n_train: int, n_val: int, cfg: TrainConfig,
+        val_loss_fn: LossFn | None = None, log_path: Path | None = None, desc: str = "train",
+        progress: bool = True) -> FitResult:
+    """Minimise `loss_fn(batch indices into the training set) -> scalar` with Adam.
+
+    After each epoch the validation loss (`val_loss_fn` over index chunks of the validation set,
+    weighted by chunk size) decides early stopping; the best weights are restored at the end.
+    Each epoch appends one JSON line to `log_path`.
+    """
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    opt = torch.optim.Adam(module.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    best = (float("inf"), -1, copy.deepcopy(module.state_dict()))
+    history: list[dict[str, float]] = []
+    t0 = time.perf_counter()
+    val_fn = val_loss_fn or loss_fn
+    bar = tqdm(range(cfg.max_epochs), desc=desc, unit="epoch", disable=not progress, leave=False)
+    log = log_path.open("a") if log_path else None
+    try:
+        for epoch in bar:
+            module.train()
+            order = rng.permutation(n_train)
+            total, count = 0.0, 0
+            for i in range(0, n_train, cfg.batch_size):
+                idx = order[i:i + cfg.batch_size]
+                loss = loss_fn(idx)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                total += float(loss.detach()) * len(idx)
+                count += len(idx)
+            module.eval()
+            val = evaluate_loss(val_fn, n_val, max(256, cfg.batch_size)) if n_val else total / count
+            row = {"epoch": epoch, "train_loss": total / max(count, 1), "val_loss": val,
+                   "seconds": time.perf_counter() - t0}
+            history.append(row)
+            if log:
+                log.write(json.dumps(row) + "\n")
+                log.flush()
+            bar.set_postfix(train=f"{row['train_loss']:.4g}", val=f"{val:.4g}")
+            if val < best[0]:
+                best = (val, epoch, copy.deepcopy(module.state_dict()))
+            if epoch - best[1] >= cfg.patience:
+                break
+            if cfg.max_minutes and time.perf_counter() - t0 > 60 * cfg.max_minutes:
+                break
+    finally:
+        if log:
+            log.close()
+    module.load_state_dict(best[2])
+    module.eval()
+    return FitResult(best[1], best[0], len(history), time.perf_counter() - t0, history)
+
+
+@torch.no_grad()
+def evaluate_loss(loss_fn: LossFn, n: int, chunk: int) -> float:
+    total = 0.0
+    for i in range(0, n, chunk):
+        idx = np.arange(i, min(n, i + chunk))
+        total += float(loss_fn(idx)) * len(idx)
+    return total / max(n, 1)
+
+
+def prepare_run_dir(out: str | Path, config: dict[str, Any], info: dict[str, Any]) -> Path:
+    """Create the run directory with `config.yaml` (resolved config + provenance); clears an old log."""
+    run = Path(out)
+    run.mkdir(parents=True, exist_ok=True)
+    (run / "config.yaml").write_text(yaml.safe_dump({"config": config, **info}, sort_keys=False))
+    (run / "metrics.jsonl").unlink(missing_ok=True)
+    return run
