@@ -18,13 +18,13 @@ import numpy as np
 
 from rope_planning.scenes import generate_scene
 from rope_planning.sim import RopeEnv, sample_valid_action
-from rope_planning.tasks import SimConfig, make_task
+from rope_planning.tasks import make_task
 
 
 def measure(task_name: str, sim: SimConfig, n_actions: int, seed: int = 0, per_scene: int = 20) -> dict:
     task = make_task(task_name, sim=sim)
     rng = np.random.default_rng(seed)
-    stretch, pen, speed, weld = [], [], [], []
+    stretch, length, pen, speed, weld = [], [], [], [], []
     nan = unstable = 0
     sim_time = 0.0
     for k in range(0, n_actions, per_scene):
@@ -42,6 +42,8 @@ def measure(task_name: str, sim: SimConfig, n_actions: int, seed: int = 0, per_s
                 nan += 1
                 break
             stretch.append(info["stretch"])
+            rope = task.rope_points(state)
+            length.append(np.linalg.norm(np.diff(rope, axis=0), axis=1).sum() / task.rope.length - 1.0)
             pen.append(info["penetration"])
             speed.append(info["speed"])
             weld.append(info["weld_error"])
@@ -51,7 +53,7 @@ def measure(task_name: str, sim: SimConfig, n_actions: int, seed: int = 0, per_s
         "task": task_name, "timestep": sim.timestep, "equality_solref": list(sim.equality_solref),
         "iterations": sim.iterations, "actions": n_actions, "nan": nan, "unstable": unstable,
         "stretch_max": float(s.max()), "stretch_p99": float(np.quantile(s, 0.99)),
-        "stretch_mean": float(s.mean()), "penetration_max_m": float(p.max()),
+        "stretch_mean": float(s.mean()), "length_stretch_max": float(np.max(np.abs(length))), "penetration_max_m": float(p.max()),
         "rope_radius_m": task.rope.radius, "speed_max": float(np.max(speed)),
         "weld_error_max_m": float(np.max(weld)),
         "actions_per_s": n_actions / sim_time,
@@ -64,11 +66,11 @@ def main() -> None:
     ap.add_argument("--tasks", default="dragging,dual")
     ap.add_argument("--sweep", action="store_true", help="sweep timestep and gripper-weld solref")
     args = ap.parse_args()
-    settings = [SimConfig()]
-    if args.sweep:
-        settings = [dataclasses.replace(SimConfig(), timestep=dt, equality_solref=ref)
-                    for dt in (0.002, 0.004, 0.008) for ref in ((0.004, 1.0), (0.01, 1.0), (0.02, 1.0))]
     for name in args.tasks.split(","):
+        settings = [make_task(name).sim]
+        if args.sweep:
+            settings = [dataclasses.replace(settings[0], timestep=dt, equality_solref=ref)
+                        for dt in (0.002, 0.004, 0.008) for ref in ((0.004, 1.0), (0.01, 1.0), (0.02, 1.0))]
         for sim in settings:
             print(json.dumps(measure(name, sim, args.actions)), flush=True)
 

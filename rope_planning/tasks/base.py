@@ -61,7 +61,7 @@ class Task:
 
     def __init__(self, rope: RopeConfig | None = None, sim: SimConfig | None = None, **options: Any):
         self.rope = rope or self.default_rope()
-        self.sim = sim or SimConfig()
+        self.sim = sim or self.default_sim()
         self.options = self.default_options()
         unknown = set(options) - set(self.options)
         if unknown:
@@ -74,6 +74,9 @@ class Task:
 
     def default_options(self) -> dict[str, Any]:
         return {}
+
+    def default_sim(self) -> SimConfig:
+        return SimConfig()
 
     def config(self) -> dict[str, Any]:
         """A JSON-serialisable description that rebuilds this task via `make_task(**config)`."""

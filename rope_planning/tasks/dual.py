@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from rope_planning.geometry.obstacles import Obstacle
-from rope_planning.tasks.base import RopeConfig, Task
+from rope_planning.tasks.base import RopeConfig, SimConfig, Task
 from rope_planning.tasks.registry import register_task
 
 
@@ -42,6 +42,10 @@ class DualArmTask(Task):
 
     def default_rope(self) -> RopeConfig:
         return RopeConfig(length=0.8, n_points=25, radius=0.01, mass=0.2, friction=0.6, damping=0.05)
+
+    def default_sim(self) -> SimConfig:
+        # 8 ms let a rope snagged on a hook stretch one edge by 25 % once in 1,000 actions; 4 ms: < 4 %.
+        return SimConfig(timestep=0.004)
 
     def default_options(self) -> dict[str, Any]:
         return {

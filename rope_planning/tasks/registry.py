@@ -30,7 +30,8 @@ def make_task(name: str, rope: dict[str, Any] | RopeConfig | None = None,
         base = cls().rope.__dict__ | rope
         rope = RopeConfig(**base)
     if isinstance(sim, dict):
-        sim = SimConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in sim.items()})
+        base = cls().sim.__dict__ | {k: tuple(v) if isinstance(v, list) else v for k, v in sim.items()}
+        sim = SimConfig(**base)
     return cls(rope=rope, sim=sim, **(options or {}))
 
 
