@@ -18,7 +18,7 @@ import numpy as np
 
 from rope_planning.scenes import generate_scene
 from rope_planning.sim import RopeEnv, sample_valid_action
-from rope_planning.tasks import make_task
+from rope_planning.tasks import SimConfig, make_task
 
 
 def measure(task_name: str, sim: SimConfig, n_actions: int, seed: int = 0, per_scene: int = 20) -> dict:
@@ -53,7 +53,8 @@ def measure(task_name: str, sim: SimConfig, n_actions: int, seed: int = 0, per_s
         "task": task_name, "timestep": sim.timestep, "equality_solref": list(sim.equality_solref),
         "iterations": sim.iterations, "actions": n_actions, "nan": nan, "unstable": unstable,
         "stretch_max": float(s.max()), "stretch_p99": float(np.quantile(s, 0.99)),
-        "stretch_mean": float(s.mean()), "length_stretch_max": float(np.max(np.abs(length))), "penetration_max_m": float(p.max()),
+        "stretch_mean": float(s.mean()), "length_stretch_max": float(np.max(np.abs(length))),
+        "penetration_max_m": float(p.max()),
         "rope_radius_m": task.rope.radius, "speed_max": float(np.max(speed)),
         "weld_error_max_m": float(np.max(weld)),
         "actions_per_s": n_actions / sim_time,

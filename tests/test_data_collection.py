@@ -23,7 +23,7 @@ def _collect(out, workers=1, **kw):
 
 def test_collect_end_to_end_and_worker_independence(tmp_path):
     m1 = _collect(tmp_path / "a", workers=1)
-    m2 = _collect(tmp_path / "b", workers=2)
+    _collect(tmp_path / "b", workers=2)
     assert m1["complete"] and m1["counts"]["trajectories"] == 6 and m1["counts"]["transitions"] == 18
     a, b = load_dataset(tmp_path / "a"), load_dataset(tmp_path / "b")
     np.testing.assert_array_equal(a.states, b.states)
@@ -103,7 +103,8 @@ def test_inspect_detects_corrupt_chunk(tmp_path, capsys, damage):
     assert main(["inspect", str(tmp_path / "c")]) == 0
     chunk = sorted((tmp_path / "c").glob("chunk_*.npz"))[1]
     data = chunk.read_bytes()
-    chunk.write_bytes(data[: len(data) // 2] if damage == "truncate" else data[:100] + bytes([data[100] ^ 1]) + data[101:])
+    flipped = data[:100] + bytes([data[100] ^ 1]) + data[101:]
+    chunk.write_bytes(data[: len(data) // 2] if damage == "truncate" else flipped)
     capsys.readouterr()
     assert main(["inspect", str(tmp_path / "c"), "--json"]) == 1
     err = capsys.readouterr().err

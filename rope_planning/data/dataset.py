@@ -62,7 +62,8 @@ def validate_dataset(directory: str | Path, require_complete: bool = True) -> Va
     if require_complete and n != total and not errors:
         errors.append(f"{directory}: {n} of {total} trajectories present (incomplete; rerun collect to resume)")
     if manifest["counts"]["trajectories"] != n and not errors:
-        errors.append(f"{directory}: manifest counts {manifest['counts']['trajectories']} trajectories, chunks hold {n}")
+        counted = manifest["counts"]["trajectories"]
+        errors.append(f"{directory}: manifest counts {counted} trajectories, chunks hold {n}")
     return ValidationReport(not errors, errors, n, n * steps)
 
 
