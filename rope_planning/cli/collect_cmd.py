@@ -11,7 +11,7 @@ import numpy as np
 
 from rope_planning.data import CollectConfig, collect_dataset, load_dataset, validate_dataset
 from rope_planning.data.dataset_format import read_manifest
-from rope_planning.parallel import BACKENDS
+from rope_planning.parallel import add_backend_arguments
 from rope_planning.scenes import SCENE_KINDS
 from rope_planning.tasks import make_task, task_names
 
@@ -26,12 +26,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="free: unconstrained dataset; cluttered: a fresh random scene per trajectory")
     p.add_argument("--trajectories", type=int, required=True)
     p.add_argument("--steps", type=int, required=True, help="actions per trajectory")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (result does not depend on it)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--chunk-size", type=int, default=10, help="trajectories per chunk file")
     p.add_argument("--repeat-prob", type=float, help="probability of repeating the previous action")
-    p.add_argument("--backend", choices=BACKENDS, default="local")
-    p.add_argument("--address", help="Ray cluster address for --backend ray")
+    add_backend_arguments(p)
     p.add_argument("--out", required=True, type=Path)
     p.set_defaults(func=run_collect)
 
