@@ -1,0 +1,8 @@
+"""meshcat views of scenes, trajectories and plans: self-contained HTML pages and a live view."""
+
+from rope_planning.viz.html_export import build_scene, draw_plan, plan_html, scene_html
+from rope_planning.viz.live_view import live_visualizer, show_live
+from rope_planning.viz.static_window import StaticWindow, static_visualizer
+
+__all__ = ["StaticWindow", "build_scene", "draw_plan", "live_visualizer", "plan_html", "scene_html",
+           "show_live", "static_visualizer"]

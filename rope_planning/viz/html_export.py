@@ -1,0 +1,111 @@
+"""Self-contained HTML pages (meshcat viewer + scene + animation inlined) that open with no server."""
+
+from __future__ import annotations
+
+import meshcat
+import meshcat.geometry as g
+import numpy as np
+
+from rope_planning.scenes import Scene
+from rope_planning.tasks import Task
+from rope_planning.viz.meshcat_scene import (
+    PLAN_COLOR,
+    ROPE_GOAL_POINT_COLOR,
+    animate_rope,
+    draw_environment,
+    draw_rope,
+    fit_camera,
+    scene_points,
+    set_camera,
+)
+from rope_planning.viz.static_window import static_visualizer
+
+MAX_GHOSTS = 40  # rope ghosts drawn along a planned path
+
+
+def _states(task: Task, states: np.ndarray | None, name: str) -> np.ndarray | None:
+    if states is None:
+        return None
+    arr = np.asarray(states, dtype=float)
+    if arr.ndim == 1:
+        arr = arr[None]
+    if arr.ndim != 2 or arr.shape[1] != task.state_dim or len(arr) == 0:
+        raise ValueError(f"{name} must be [T, {task.state_dim}] for task {task.name!r}, got {np.shape(states)}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains non-finite values")
+    return arr
+
+
+def build_scene(vis: meshcat.Visualizer, task: Task, scene: Scene, states: np.ndarray | None = None,
+                fps: float = 4.0, extra_points: np.ndarray | None = None) -> None:
+    """Draw `scene` into `vis`, the rope at `states[0]` (or the scene's start) and animate `states` [T, S]."""
+    states = _states(task, states, "states")
+    shown = states if states is not None else np.asarray(scene.start, dtype=float)[None]
+    draw_environment(vis, task, scene.obstacles, scene.goal)
+    draw_rope(vis, task, shown[0])
+    if states is not None and len(states) > 1:
+        animate_rope(vis, task, states, fps)
+    pts = scene_points(task, scene.obstacles, scene.goal, shown)
+    if extra_points is not None and len(extra_points):
+        pts = np.concatenate([pts, np.asarray(extra_points, dtype=float).reshape(-1, 3)])
+    set_camera(vis, *fit_camera(task, pts))
+
+
+def scene_html(task: Task, scene: Scene, states: np.ndarray | None = None, fps: float = 4.0) -> str:
+    """HTML page of `scene` with the rope at its start, or animated through `states` [T, S] at `fps`."""
+    vis = static_visualizer(title=f"rope_planning: {task.name} scene")
+    build_scene(vis, task, scene, states, fps)
+    return vis.static_html()
+
+
+def _line_segments(points: np.ndarray, color: int, opacity: float) -> g.LineSegments:
+    """meshcat line segments from [E, 2, 3] endpoints (m)."""
+    pos = np.asarray(points, dtype=np.float32).reshape(-1, 3).T
+    return g.LineSegments(g.PointsGeometry(pos),
+                          g.LineBasicMaterial(color=color, opacity=opacity, transparent=opacity < 1.0))
+
+
+def draw_plan(vis: meshcat.Visualizer, task: Task, tree_edges: np.ndarray | None,
+              planned_states: np.ndarray | None, executed_states: np.ndarray | None) -> None:
+    """Search tree (grey-cyan segments), planned goal-point path and rope ghosts (cyan), executed trail."""
+    plan = vis["plan"]
+    plan.delete()
+    if tree_edges is not None and len(tree_edges):
+        edges = np.asarray(tree_edges, dtype=float)
+        if edges.ndim != 3 or edges.shape[1:] != (2, 3):
+            raise ValueError(f"tree_edges must be [E, 2, 3], got {edges.shape}")
+        plan["tree"].set_object(_line_segments(edges, 0x8FB8C0, 0.6))
+    if planned_states is not None:
+        goal_pts = task.goal_point(planned_states).astype(np.float32)
+        plan["path"].set_object(g.Line(g.PointsGeometry(goal_pts.T), g.LineBasicMaterial(color=PLAN_COLOR)))
+        plan["path_points"].set_object(g.Points(g.PointsGeometry(goal_pts.T),
+                                                g.PointsMaterial(size=0.02, color=PLAN_COLOR)))
+        pick = np.unique(np.linspace(0, len(planned_states) - 1, min(MAX_GHOSTS, len(planned_states))).astype(int))
+        rope = task.rope_points(planned_states[pick])
+        segments = np.stack([rope[:, :-1], rope[:, 1:]], axis=2).reshape(-1, 2, 3)
+        plan["ghosts"].set_object(_line_segments(segments, PLAN_COLOR, 0.45))
+    if executed_states is not None and len(executed_states) > 1:
+        trail = task.goal_point(executed_states).astype(np.float32)
+        plan["executed"].set_object(g.Line(g.PointsGeometry(trail.T),
+                                           g.LineBasicMaterial(color=ROPE_GOAL_POINT_COLOR)))
+
+
+def plan_html(task: Task, scene: Scene, tree_edges: np.ndarray | None, planned_states: np.ndarray | None,
+              executed_states: np.ndarray | None, fps: float = 4.0) -> str:
+    """HTML replay of a planning run.
+
+    tree_edges [E, 2, 3]: a sample of the search tree as goal-point segments (m);
+    planned_states [K, S]: the predicted path, drawn as a cyan goal-point polyline with rope ghosts;
+    executed_states [M, S]: the states actually reached, animated at `fps` states per second.
+    Any of the three may be None.
+    """
+    planned = _states(task, planned_states, "planned_states")
+    executed = _states(task, executed_states, "executed_states")
+    vis = static_visualizer(title=f"rope_planning: {task.name} plan")
+    shown = executed if executed is not None else (None if planned is None else planned[:1])
+    extra = [] if planned is None else [task.rope_points(planned).reshape(-1, 3)]
+    if tree_edges is not None and len(tree_edges):
+        extra.append(np.asarray(tree_edges, dtype=float).reshape(-1, 3))
+    build_scene(vis, task, scene, shown, fps, np.concatenate(extra) if extra else None)
+    draw_plan(vis, task, tree_edges, planned, executed)
+    return vis.static_html()
