@@ -5,8 +5,10 @@ encoder: sdf           # sdf | grid
 hidden: [128, 128]
 threshold: null        # label threshold on ||true - predicted|| of the rope vector (m); null = task default
 start_threshold: null  # drop windows whose start already disagrees by more than this; null = threshold
-use_disagreement: true
+use_disagreement: false # true adds log10 of the ensemble disagreement (costs a second dynamics call)
 sdf_gradient: true
+label_horizon: 3       # open-loop steps per labelling window; the start of each must agree
+max_examples: 0        # 0 = all
 train:
   lr: 0.001
   batch_size: 64

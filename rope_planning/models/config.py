@@ -84,14 +84,18 @@ class ClassifierConfig:
     hidden: list[int] = field(default_factory=lambda: [128, 128])
     threshold: float | None = None  # m, on the flattened rope vector; None = task default
     start_threshold: float | None = None  # m; None = threshold
-    use_disagreement: bool = True
+    use_disagreement: bool = False
     sdf_gradient: bool = True
     grid_shape: list[int] | None = None
     grid_resolution: float | None = None
     conv_channels: list[int] = field(default_factory=lambda: [8, 16])
+    label_horizon: int = 3  # open-loop steps per labelling window (1 = one step from the true state)
+    max_examples: int = 0  # cap on training examples after balancing; 0 = all
     train: TrainConfig = field(default_factory=lambda: TrainConfig(val_fraction=0.2))
 
     def __post_init__(self) -> None:
+        if self.label_horizon < 1:
+            raise ConfigError("label_horizon must be >= 1")
         if self.encoder not in CLASSIFIER_ENCODERS:
             raise ConfigError(f"unknown classifier encoder {self.encoder!r} (one of {', '.join(CLASSIFIER_ENCODERS)})")
 

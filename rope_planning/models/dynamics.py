@@ -141,10 +141,18 @@ class LearnedDynamics:
         return self.task.name
 
     def env_fn(self, obstacles: Any) -> Any:
-        """Environment feature function for `rollout`, or None when the model ignores obstacles."""
+        """Environment feature function for `rollout`, or None when the model ignores obstacles.
+        `obstacles`: one scene's list, or one list per sample (see features.per_sample_obstacles)."""
         if not self.config.env_features:
             return None
-        return lambda step, states: sdf_features(self.task, states, obstacles, gradient=True)
+
+        def env_fn(step: int, states: np.ndarray) -> np.ndarray:
+            obs = obstacles
+            if obstacles and isinstance(obstacles[0], (list, tuple)):  # per sample: tile over K samples
+                obs = list(obstacles) * (len(states) // len(obstacles))
+            return sdf_features(self.task, states, obs, gradient=True)
+
+        return env_fn
 
     def _check(self, states: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         states = np.asarray(states, dtype=np.float32)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from rope_planning.geometry.obstacles import Obstacle, all_primitives
-from rope_planning.geometry.sdf import grid_points, scene_sdf
+from rope_planning.geometry.sdf import grid_points
 from rope_planning.tasks import Task
 
 SDF_CAP = 0.2  # m: obstacles farther than this from a point do not change its features
@@ -47,23 +47,86 @@ def per_sample_obstacles(obstacles: Any, batch: int) -> list[list[Obstacle]]:
     return [obstacles] * batch
 
 
+class PrimitiveArrays:
+    """One obstacle list's primitives as stacked arrays, for a fast broadcast signed distance.
+
+    Same values as `geometry.scene_sdf` (tested), several times faster on large batches because it
+    evaluates all boxes (and all cylinders) at once with per-component arithmetic.
+    """
+
+    def __init__(self, obstacles: list[Obstacle]):
+        prims = all_primitives(obstacles)
+        boxes = [p for p in prims if p.kind == "box"]
+        cyls = [p for p in prims if p.kind == "cylinder"]
+        self.box_pos = np.array([p.pos for p in boxes], dtype=np.float32).reshape(-1, 3)
+        self.box_half = np.array([p.size for p in boxes], dtype=np.float32).reshape(-1, 3)
+        self.box_cos = np.cos([p.yaw for p in boxes]).astype(np.float32)
+        self.box_sin = np.sin([p.yaw for p in boxes]).astype(np.float32)
+        self.cyl_pos = np.array([p.pos for p in cyls], dtype=np.float32).reshape(-1, 3)
+        self.cyl_size = np.array([p.size for p in cyls], dtype=np.float32).reshape(-1, 2)
+
+    def sdf(self, query: np.ndarray, cap: float) -> np.ndarray:
+        """[..., 3] -> [...] signed distance (m), capped at `cap`."""
+        q = np.asarray(query, dtype=np.float32)[..., None, :]  # [..., 1, 3]
+        out = np.full(q.shape[:-2], cap, dtype=np.float32)
+        if len(self.box_pos):
+            d = q - self.box_pos
+            dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+            c, s = self.box_cos, self.box_sin
+            qx = np.abs(c * dx + s * dy) - self.box_half[:, 0]
+            qy = np.abs(c * dy - s * dx) - self.box_half[:, 1]
+            qz = np.abs(dz) - self.box_half[:, 2]
+            outside = np.sqrt(np.maximum(qx, 0) ** 2 + np.maximum(qy, 0) ** 2 + np.maximum(qz, 0) ** 2)
+            inside = np.minimum(np.maximum(np.maximum(qx, qy), qz), 0)
+            np.minimum(out, (outside + inside).min(-1), out=out)
+        if len(self.cyl_pos):
+            d = q - self.cyl_pos
+            qr = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2) - self.cyl_size[:, 0]
+            qz = np.abs(d[..., 2]) - self.cyl_size[:, 1]
+            dist = np.sqrt(np.maximum(qr, 0) ** 2 + np.maximum(qz, 0) ** 2) + np.minimum(np.maximum(qr, qz), 0)
+            np.minimum(out, dist.min(-1), out=out)
+        return out
+
+
+_ARRAYS: dict[int, tuple[list[Obstacle], PrimitiveArrays]] = {}
+
+
+def primitive_arrays(obstacles: list[Obstacle]) -> PrimitiveArrays:
+    """Cached `PrimitiveArrays` of an obstacle list (keyed by the list object, which is kept alive)."""
+    hit = _ARRAYS.get(id(obstacles))
+    if hit is None or hit[0] is not obstacles:
+        if len(_ARRAYS) > 4096:
+            _ARRAYS.clear()
+        hit = (obstacles, PrimitiveArrays(obstacles))
+        _ARRAYS[id(obstacles)] = hit
+    return hit[1]
+
+
 def _grouped_sdf(query: np.ndarray, obstacles: list[list[Obstacle]]) -> np.ndarray:
     """query [B, ..., 3] with obstacles per sample -> [B, ...] signed distance capped at SDF_CAP."""
-    out = np.full(query.shape[:-1], SDF_CAP)
+    if obstacles and all(o is obstacles[0] for o in obstacles):
+        if not obstacles[0]:
+            return np.full(query.shape[:-1], SDF_CAP, dtype=np.float32)
+        return primitive_arrays(obstacles[0]).sdf(query, SDF_CAP)
+    out = np.full(query.shape[:-1], SDF_CAP, dtype=np.float32)
     groups: dict[int, list[int]] = {}
     for i, obs in enumerate(obstacles):
         if obs:
             groups.setdefault(id(obs), []).append(i)
     for idx in groups.values():
-        prims = all_primitives(obstacles[idx[0]])
-        out[idx] = scene_sdf(query[idx], prims, max_distance=SDF_CAP)
+        out[idx] = primitive_arrays(obstacles[idx[0]]).sdf(query[idx], SDF_CAP)
     return out
 
 
 def sdf_features(task: Task, states: np.ndarray, obstacles: Any, gradient: bool = True) -> np.ndarray:
-    """Signed distance (m, capped at SDF_CAP) at every gripper and rope point, optionally with its
-    spatial gradient: [B, S] -> [B, P] or [B, 4P] with P = G+N (distance, then gradient xyz per point)."""
-    pts = points(task, np.asarray(states, dtype=np.float64))
+    """Signed distance features at every gripper and rope point of states [B, S] (see `sdf_at_points`)."""
+    return sdf_at_points(points(task, np.asarray(states, dtype=np.float64)), obstacles, gradient)
+
+
+def sdf_at_points(pts: np.ndarray, obstacles: Any, gradient: bool = True) -> np.ndarray:
+    """Signed distance (m, capped at SDF_CAP) at points [B, P, 3], optionally with its spatial
+    gradient: -> [B, P] or [B, 4P] (all distances, then the gradient xyz of each point), float32."""
+    pts = np.asarray(pts, dtype=np.float64)
     obs = per_sample_obstacles(obstacles, len(pts))
     if not gradient:
         return _grouped_sdf(pts, obs).astype(np.float32)

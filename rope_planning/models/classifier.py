@@ -1,0 +1,146 @@
+"""Reliability classifier: p(the dynamics prediction of a transition is within threshold of the truth).
+
+Inputs: current state and predicted next state (both in the current state's local frame), the
+action, and an encoding of the environment: `sdf` = signed distance (+ gradient) of the obstacles
+at the current and predicted gripper/rope points (cheap), or `grid` = the reference's local
+occupancy grid with obstacle / current-rope / predicted-rope channels through a small 3-D CNN.
+Optionally the dynamics ensemble's disagreement (then the classifier needs its dynamics model).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from scipy.special import expit
+from torch import nn
+
+from rope_planning.errors import RopePlanningError
+from rope_planning.geometry.obstacles import Obstacle
+from rope_planning.models.checkpoint import load_checkpoint, save_checkpoint
+from rope_planning.models.config import ClassifierConfig, config_from_dict, config_to_dict
+from rope_planning.models.features import default_grid, occupancy_features, points, sdf_at_points, to_local
+from rope_planning.models.networks import EnsembleMLP, Normalizer
+from rope_planning.tasks import Task
+
+
+class GridEncoder(nn.Module):
+    """[B, 3, X, Y, Z] voxels -> [B, F]: conv3d + ReLU + max-pool per stage (pooling skips size-1 axes)."""
+
+    def __init__(self, shape: list[int], channels: list[int]):
+        super().__init__()
+        layers: list[nn.Module] = []
+        size = list(shape)
+        c_in = 3
+        for c in channels:
+            pool = tuple(2 if s >= 2 else 1 for s in size)
+            layers += [nn.Conv3d(c_in, c, 3, padding=1), nn.ReLU(), nn.MaxPool3d(pool)]
+            size = [s // p for s, p in zip(size, pool)]
+            c_in = c
+        self.net = nn.Sequential(*layers, nn.Flatten())
+        self.out_dim = c_in * int(np.prod(size))
+
+    def forward(self, grid: torch.Tensor) -> torch.Tensor:
+        return self.net(grid)
+
+
+class ClassifierNet(nn.Module):
+    """(vector features [B, F], optional voxels [B, 3, X, Y, Z]) -> logit [B]."""
+
+    def __init__(self, vec_dim: int, config: ClassifierConfig, grid_shape: list[int] | None):
+        super().__init__()
+        self.norm = Normalizer(vec_dim)
+        self.grid = GridEncoder(grid_shape, config.conv_channels) if grid_shape else None
+        in_dim = vec_dim + (self.grid.out_dim if self.grid else 0)
+        self.mlp = EnsembleMLP(in_dim, 1, config.hidden, 1, 0.0, config.train.seed)
+
+    def forward(self, vec: torch.Tensor, grid: torch.Tensor | None = None) -> torch.Tensor:
+        z = self.norm(vec)
+        if self.grid is not None:
+            z = torch.cat([z, self.grid(grid)], dim=-1)
+        return self.mlp(z[None])[0, :, 0]
+
+
+class LearnedClassifier:
+    """Implements `ReliabilityClassifier`. `threshold` = the label threshold it was trained for (m)."""
+
+    kind = "classifier"
+
+    def __init__(self, task: Task, config: ClassifierConfig, threshold: float, dataset_id: str = ""):
+        self.task = task
+        self.config = config
+        self.threshold = threshold
+        self.dataset_id = dataset_id
+        self.meta: dict[str, Any] = {}
+        self.dynamics: Any = None  # needed only with use_disagreement, when p_reliable gets none
+        self.grid_shape, self.grid_resolution = None, 0.0
+        if config.encoder == "grid":
+            shape, res = default_grid(task)
+            self.grid_shape = list(config.grid_shape or shape)
+            self.grid_resolution = float(config.grid_resolution or res)
+        self.net = ClassifierNet(self.vector_dim, config, self.grid_shape)
+        self.net.eval()
+
+    @property
+    def task_name(self) -> str:
+        return self.task.name
+
+    @property
+    def vector_dim(self) -> int:
+        s, a, p = self.task.state_dim, self.task.action_dim, self.task.n_grippers + self.task.n_points
+        env = 2 * p * (4 if self.config.sdf_gradient else 1) if self.config.encoder == "sdf" else 0
+        return 2 * s + a + env + (1 if self.config.use_disagreement else 0)
+
+    def features(self, states: np.ndarray, actions: np.ndarray, predicted: np.ndarray, obstacles: Any,
+                 disagreement: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+        """-> (vector features [B, F] float32, voxels [B, 3, X, Y, Z] or None). `obstacles`: one
+        scene's list or one list per sample."""
+        states = np.asarray(states, dtype=np.float32)
+        predicted = np.asarray(predicted, dtype=np.float32)
+        local, origin = to_local(self.task, states)
+        pred_local = (points(self.task, predicted) - origin[:, None, :]).reshape(predicted.shape)
+        parts = [local, pred_local, np.asarray(actions, dtype=np.float32)]
+        grid = None
+        if self.config.encoder == "sdf":
+            both = np.concatenate([states, predicted], axis=1).reshape(len(states), -1, 3)
+            parts.append(sdf_at_points(both, obstacles, self.config.sdf_gradient))
+        else:
+            grid = occupancy_features(self.task, states, predicted, obstacles, self.grid_shape, self.grid_resolution)
+        if self.config.use_disagreement:
+            if disagreement is None:
+                if self.dynamics is None:
+                    raise RopePlanningError("this classifier uses the ensemble disagreement: pass it or attach "
+                                            "its dynamics model (load_model_bundle does)")
+                _, disagreement = self.dynamics.predict_with_uncertainty(states, actions)
+            parts.append(np.log10(np.asarray(disagreement, dtype=np.float32)[:, None] + 1e-8))
+        return np.concatenate(parts, axis=1).astype(np.float32), grid
+
+    @torch.no_grad()
+    def logits_from_features(self, vec: np.ndarray, grid: np.ndarray | None) -> np.ndarray:
+        g = torch.from_numpy(np.asarray(grid, dtype=np.float32)) if grid is not None else None
+        return self.net(torch.from_numpy(vec), g).numpy()
+
+    def p_reliable(self, states: np.ndarray, actions: np.ndarray, predicted: np.ndarray,
+                   obstacles: list[Obstacle], disagreement: np.ndarray | None = None) -> np.ndarray:
+        """[B, S], [B, A], [B, S], obstacles -> [B] p(reliable) in [0, 1]."""
+        if np.shape(states)[-1] != self.task.state_dim:
+            raise ValueError(f"states must be [B, {self.task.state_dim}], got {np.shape(states)}")
+        vec, grid = self.features(states, actions, predicted, obstacles, disagreement)
+        return expit(self.logits_from_features(vec, grid))
+
+    def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
+        return save_checkpoint(path, self.kind, self.net.state_dict(), self.task, config_to_dict(self.config),
+                               self.dataset_id, {"threshold": self.threshold, **(extra or {})})
+
+
+def load_classifier(path: str | Path, task: Task | None = None, dynamics: Any = None) -> LearnedClassifier:
+    """Load a classifier run directory or checkpoint; `dynamics` is attached for disagreement."""
+    tensors, meta, task = load_checkpoint(path, LearnedClassifier.kind, task)
+    model = LearnedClassifier(task, config_from_dict(meta["config"], "classifier"), meta["extra"]["threshold"],
+                              meta["dataset_id"])
+    model.net.load_state_dict(tensors)
+    model.meta = meta
+    model.dynamics = dynamics
+    return model

@@ -1,0 +1,113 @@
+"""Evaluation of the reliability classifier against the gates a planner could use instead.
+
+Baselines, on the same labelled held-out transitions:
+- `ensemble_disagreement`: reliable when the dynamics' disagreement (m^2) is below a threshold;
+- `nearest_neighbour`: reliable when the (state, action) input, in the dynamics' normalised
+  local frame, is close to the dynamics' training data (scipy cKDTree);
+- `collision_check`: reliable when no predicted rope point is within the rope radius of an obstacle.
+Thresholds of the first two are chosen to maximise balanced accuracy on the evaluation data
+itself, which flatters them; their AUROC does not depend on a threshold.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+from rope_planning.geometry.sdf import scene_sdf
+from rope_planning.models.classifier import LearnedClassifier
+from rope_planning.models.classifier_training import encode
+from rope_planning.models.dynamics_evaluation import held_out, transitions
+from rope_planning.models.features import points
+from rope_planning.models.metrics import auroc, binary_metrics, classification_report
+from rope_planning.models.reliability_labels import LabeledTransitions, label_transitions
+from rope_planning.models.trajectories import TrajectorySet
+
+KDTREE_SAMPLES = 20000
+
+
+def best_threshold_report(labels: np.ndarray, scores: np.ndarray) -> dict[str, float]:
+    """Hard metrics of `score > t` at the t maximising balanced accuracy, plus AUROC of the score."""
+    candidates = np.unique(np.quantile(scores, np.linspace(0.0, 1.0, 101)))
+    best: tuple[float, float] = (-1.0, float(candidates[0]))
+    for t in candidates:
+        b = binary_metrics(labels, scores > t)["balanced_accuracy"]
+        if b > best[0]:
+            best = (b, float(t))
+    out = binary_metrics(labels, scores > best[1])
+    out["auroc"] = auroc(labels, scores)
+    out["score_threshold"] = best[1]
+    return out
+
+
+def dynamics_inputs(dynamics: Any, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """(state, action) in the dynamics model's normalised local frame, [N, S + A]."""
+    local, _ = dynamics.frame.to_local(np.asarray(states, dtype=np.float32))
+    x = np.concatenate([local, actions], axis=1)
+    norm = dynamics.net.in_norm
+    d = x.shape[1]
+    return (x - norm.mean[:d].numpy()) / norm.std[:d].numpy()
+
+
+def nearest_neighbour_scores(dynamics: Any, free: TrajectorySet, lt: LabeledTransitions, seed: int = 0) -> np.ndarray:
+    """Minus the distance to the nearest training input of the dynamics (higher = more familiar)."""
+    s, a, _, _ = transitions(free)
+    idx = np.random.default_rng(seed).permutation(len(s))[:KDTREE_SAMPLES]
+    tree = cKDTree(dynamics_inputs(dynamics, s[idx], a[idx]))
+    dist, _ = tree.query(dynamics_inputs(dynamics, lt.states, lt.actions))
+    return -dist
+
+
+def collision_scores(clf: LearnedClassifier, lt: LabeledTransitions) -> np.ndarray:
+    """Minimum clearance (m) of the predicted rope points minus the rope radius (>= 0: no collision)."""
+    task = clf.task
+    rope = points(task, lt.predicted)[:, task.n_grippers:]
+    out = np.full(len(lt), 1.0)
+    for i, obs in enumerate(lt.obstacles):
+        if obs:
+            out[i] = scene_sdf(rope[i], obs).min()
+    return out - task.rope.radius
+
+
+def query_cost(clf: LearnedClassifier, lt: LabeledTransitions, batch: int, repeats: int) -> float:
+    """Seconds per transition of `p_reliable` (features included) at `batch`, one scene's obstacles."""
+    n = min(batch, len(lt))
+    obs = lt.obstacles[0]
+    args = (lt.states[:n], lt.actions[:n], lt.predicted[:n], obs, lt.disagreement[:n])
+    clf.p_reliable(*args)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        clf.p_reliable(*args)
+    return (time.perf_counter() - t0) / (repeats * n)
+
+
+def evaluate_classifier(clf: LearnedClassifier, dynamics: Any, data: TrajectorySet,
+                        free: TrajectorySet | None = None) -> dict[str, Any]:
+    """Classifier and baseline figures on the held-out constrained transitions of `data`."""
+    data_eval, was_training = held_out(clf, data)
+    lt = label_transitions(dynamics, data_eval, clf.threshold, clf.config.start_threshold, clf.config.label_horizon)
+    vec, grid = encode(clf, lt)
+    with torch.no_grad():
+        probs = torch.sigmoid(clf.net(vec, grid.float() if grid is not None else None)).numpy()
+    labels = lt.label
+    out: dict[str, Any] = {
+        "task": clf.task.name, "encoder": clf.config.encoder, "threshold_m": clf.threshold,
+        "dataset_id": data.dataset_id, "held_out_split": was_training, "trajectories": len(data_eval),
+        "classifier": classification_report(labels, probs),
+        "baselines": {
+            "ensemble_disagreement": best_threshold_report(labels, -lt.disagreement),
+            "collision_check": {**binary_metrics(labels, collision_scores(clf, lt) >= 0.0),
+                                "auroc": auroc(labels, collision_scores(clf, lt))},
+            "always_reliable": binary_metrics(labels, np.ones(len(labels), bool)),
+        },
+    }
+    if free is not None:
+        out["baselines"]["nearest_neighbour"] = best_threshold_report(
+            labels, nearest_neighbour_scores(dynamics, free, lt))
+    out["seconds_per_query_batch1"] = query_cost(clf, lt, 1, 300)
+    out["seconds_per_query_batch256"] = query_cost(clf, lt, 256, 10)
+    return out

@@ -1,0 +1,94 @@
+"""Training of the reliability classifier on labelled constrained transitions."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from rope_planning.errors import RopePlanningError
+from rope_planning.models.classifier import LearnedClassifier
+from rope_planning.models.config import DEFAULT_THRESHOLDS, ClassifierConfig, config_to_dict
+from rope_planning.models.reliability_labels import LabeledTransitions, balance, label_transitions
+from rope_planning.models.training import FitResult, fit, prepare_run_dir
+from rope_planning.models.trajectories import TrajectorySet, split_indices
+
+FEATURE_CHUNK = 4096
+
+
+def label_threshold(config: ClassifierConfig, task_name: str) -> float:
+    if config.threshold is not None:
+        return float(config.threshold)
+    if task_name not in DEFAULT_THRESHOLDS:
+        raise RopePlanningError(f"no default label threshold for task {task_name!r}: set threshold=...")
+    return DEFAULT_THRESHOLDS[task_name]
+
+
+def encode(clf: LearnedClassifier, lt: LabeledTransitions) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Classifier inputs of labelled transitions -> (vector [N, F], voxels [N, 3, X, Y, Z] uint8 or None)."""
+    vecs, grids = [], []
+    for i in range(0, len(lt), FEATURE_CHUNK):
+        sl = slice(i, i + FEATURE_CHUNK)
+        v, g = clf.features(lt.states[sl], lt.actions[sl], lt.predicted[sl], lt.obstacles[sl], lt.disagreement[sl])
+        vecs.append(v)
+        if g is not None:
+            grids.append(g.astype(np.uint8))
+    vec = torch.from_numpy(np.concatenate(vecs)) if vecs else torch.zeros(0, clf.vector_dim)
+    return vec, (torch.from_numpy(np.concatenate(grids)) if grids else None)
+
+
+def bce_loss(clf: LearnedClassifier, vec: torch.Tensor, grid: torch.Tensor | None, labels: torch.Tensor,
+             pos_weight: float) -> Any:
+    def loss(idx: np.ndarray) -> torch.Tensor:
+        g = grid[idx].float() if grid is not None else None
+        logits = clf.net(vec[idx], g)
+        return torch.nn.functional.binary_cross_entropy_with_logits(
+            logits, labels[idx], pos_weight=torch.tensor(pos_weight))
+    return loss
+
+
+def train_classifier(dynamics: Any, data: TrajectorySet, config: ClassifierConfig, out: str | Path | None = None,
+                     dynamics_path: str | None = None, progress: bool = True
+                     ) -> tuple[LearnedClassifier, FitResult, dict[str, Any]]:
+    """Label `data` with `dynamics`, balance the training split, train; with `out`, write the run dir.
+
+    Returns (classifier, fit result, label statistics)."""
+    if dynamics.task_name != data.task.name:
+        raise RopePlanningError(f"dynamics model is for task {dynamics.task_name!r}, data for {data.task.name!r}")
+    torch.manual_seed(config.train.seed)
+    threshold = label_threshold(config, data.task.name)
+    clf = LearnedClassifier(data.task, config, threshold, data.dataset_id)
+    labelled = label_transitions(dynamics, data, threshold, config.start_threshold, config.label_horizon)
+    train_traj, val_traj = split_indices(len(data), config.train.val_fraction, config.train.seed)
+    rng = np.random.default_rng(config.train.seed)
+    train = labelled.of_trajectories(train_traj)
+    train = train.subset(balance(train.label, rng, config.max_examples))
+    val = labelled.of_trajectories(val_traj)
+    if len(np.unique(train.label)) < 2:
+        raise RopePlanningError(f"all {len(train)} training transitions have the same label at threshold "
+                                f"{threshold} m: collect more constrained data or change threshold")
+    stats = {"threshold": threshold, "labelled": len(labelled), "positive_fraction": float(labelled.label.mean()),
+             "train_examples": len(train), "val_examples": len(val), "dynamics": dynamics_path or "",
+             "dynamics_dataset_id": getattr(dynamics, "dataset_id", "")}
+    tv, tg = encode(clf, train)
+    vv, vg = encode(clf, val)
+    clf.net.norm.fit(tv.numpy())
+    ty = torch.from_numpy(train.label.astype(np.float32))
+    vy = torch.from_numpy(val.label.astype(np.float32))
+    pos_weight = float((1 - ty).sum() / ty.sum().clamp(min=1))
+    run = None
+    if out is not None:
+        run = prepare_run_dir(out, config_to_dict(config), {
+            "dataset_id": data.dataset_id, "task": data.task.name, **stats, "val_trajectories": val_traj.tolist()})
+    result = fit(clf.net, bce_loss(clf, tv, tg, ty, pos_weight), len(ty), len(vy), config.train,
+                 val_loss_fn=bce_loss(clf, vv, vg, vy, pos_weight) if len(vy) else None,
+                 log_path=run / "metrics.jsonl" if run else None, desc=f"classifier ({config.encoder})",
+                 progress=progress)
+    clf.meta = {"extra": {"val_trajectories": val_traj.tolist()}}
+    clf.dynamics = dynamics
+    if run is not None:
+        clf.save(run, extra={**stats, "val_trajectories": val_traj.tolist(),
+                             "train_seconds": round(result.seconds, 2), "best_epoch": result.best_epoch})
+    return clf, result, stats
