@@ -44,17 +44,27 @@ class Trial:
     recoveries: int
 
 
+def _count(value: Any) -> int:
+    """A count stored as a number or as the list of the things counted."""
+    return len(value) if isinstance(value, list) else int(value)
+
+
 def _trial(entry: dict[str, Any], where: str) -> Trial:
+    """One results line: a benchmark entry {"scene", "method", "record": TrialRecord dict}, or a bare record.
+
+    Time is the record's ``time_spent`` (or ``time_s``), else the worker's wall time; a missing or
+    NaN final distance counts as a failure.
+    """
     record = entry.get("record", entry)
     try:
-        attempts = record.get("attempts", [])
+        time_s = record.get("time_spent", record.get("time_s", entry.get("wall_s", float("nan"))))
         return Trial(
             scene=str(entry.get("scene", record.get("scene"))),
             method=str(entry.get("method", record["method"])),
             final_distance=float(record["final_distance"]),
-            time_s=float(record.get("time_s", entry.get("wall_s", float("nan")))),
-            attempts=len(attempts) if isinstance(attempts, list) else int(attempts),
-            recoveries=int(record.get("recoveries", 0)),
+            time_s=float(time_s),
+            attempts=_count(record.get("n_attempts", record.get("attempts", 0))),
+            recoveries=_count(record.get("n_recoveries", record.get("recoveries", 0))),
         )
     except (KeyError, TypeError, ValueError) as e:
         raise RopePlanningError(f"{where}: trial without a usable {e}") from None
@@ -82,10 +92,9 @@ def load_trials(path: str | Path) -> tuple[list[Trial], dict[str, Any], int]:
     return trials, manifest, duplicates
 
 
-def summarize_method(
-    method: str, trials: Sequence[Trial], threshold: float = SUCCESS_THRESHOLD
-) -> MethodSummary:
+def summarize_method(method: str, trials: Sequence[Trial], threshold: float = SUCCESS_THRESHOLD) -> MethodSummary:
     dist = np.array([t.final_distance for t in trials], float)
+    dist[np.isnan(dist)] = np.inf  # no measured distance: as far as can be
     k = int(np.sum(dist <= threshold))
     lo, hi = wilson_interval(k, len(trials))
     return MethodSummary(
@@ -114,9 +123,7 @@ def build_report(
     by_method: dict[str, list[Trial]] = {}
     for t in trials:
         by_method.setdefault(t.method, []).append(t)
-    order = [m for m in method_order if m in by_method] + sorted(
-        m for m in by_method if m not in method_order
-    )
+    order = [m for m in method_order if m in by_method] + sorted(m for m in by_method if m not in method_order)
     summaries = [summarize_method(m, by_method[m], threshold) for m in order]
     comparisons = []
     if baseline in by_method:
@@ -132,9 +139,7 @@ def build_report(
             comparisons.append(
                 dataclasses.asdict(compare_paired(m, baseline, dm <= threshold, db <= threshold, dm, db))
             )
-    curves = {
-        m: success_curve([t.final_distance for t in by_method[m]], CURVE_THRESHOLDS).tolist() for m in order
-    }
+    curves = {m: success_curve([t.final_distance for t in by_method[m]], CURVE_THRESHOLDS).tolist() for m in order}
     return {
         "threshold_m": threshold,
         "baseline": baseline if baseline in by_method else None,

@@ -2,9 +2,10 @@
 
 A trial function is any picklable callable
 ``fn(task_name, scene_path, method, budget_s, seed) -> dict`` that returns a JSON-serialisable
-trial record with at least ``final_distance`` (m), ``time_s`` (s), ``attempts`` (list) and
-``recoveries`` (int). Its result must depend only on its arguments, so that a run gives the same
-records on any worker or backend.
+trial record with at least ``final_distance`` (m), ``time_spent`` (s), ``attempts`` and
+``recoveries`` (lists, or counts), as `rope_planning.planning.TrialRecord.to_dict()` gives. Its
+result must depend only on its arguments, so that a run gives the same records on any worker or
+backend.
 
 - `PlannerTrial`: the real one; imports the planner (and the models) lazily, in the worker.
 - `synthetic_trial`: no planning; spends `budget_s` seconds asleep and returns a pseudo-random
@@ -48,9 +49,7 @@ class PlannerTrial:
 
     models_dir: str | None = None
 
-    def __call__(
-        self, task_name: str, scene_path: str, method: str, budget_s: float, seed: int
-    ) -> dict[str, Any]:
+    def __call__(self, task_name: str, scene_path: str, method: str, budget_s: float, seed: int) -> dict[str, Any]:
         import torch
 
         from rope_planning.planning import run_trial
@@ -58,17 +57,18 @@ class PlannerTrial:
 
         torch.set_num_threads(1)
         scene = Scene.load(scene_path)
-        record = run_trial(
-            scene.make_task(),
-            scene,
-            method,
-            _models(task_name, self.models_dir),
-            budget_s=budget_s,
-            seed=seed,
-        )
-        if hasattr(record, "to_dict"):
-            return record.to_dict()
-        return dataclasses.asdict(record) if dataclasses.is_dataclass(record) else dict(record)
+        models = _models(task_name, self.models_dir)
+        record = run_trial(scene.make_task(), scene, method, models, budget_s=budget_s, seed=seed,
+                           scene_file=scene_path)
+        return record.to_dict()
+
+    def check_methods(self, methods: list[str]) -> None:
+        """Refuse unknown method names before any trial starts."""
+        from rope_planning.planning import method_names
+
+        unknown = [m for m in methods if m not in method_names()]
+        if unknown:
+            raise RopePlanningError(f"unknown method(s) {', '.join(unknown)} (known: {', '.join(method_names())})")
 
 
 def _unit(*parts: object) -> float:
@@ -76,9 +76,16 @@ def _unit(*parts: object) -> float:
     return zlib.crc32("/".join(map(str, parts)).encode()) / 2**32
 
 
-def synthetic_trial(
-    task_name: str, scene_path: str, method: str, budget_s: float, seed: int
-) -> dict[str, Any]:
+def _record(task_name: str, scene_path: str, method: str, budget_s: float, seed: int, final: float,
+            time_spent: float, attempts: list[dict[str, Any]], n_recoveries: int) -> dict[str, Any]:
+    """A dict with the keys of `rope_planning.planning.TrialRecord.to_dict()` that the report reads."""
+    return {"method": method, "task": task_name, "scene_file": scene_path, "seed": seed, "budget_s": budget_s,
+            "success": final <= 0.05, "final_distance": final, "time_spent": time_spent, "attempts": attempts,
+            "recoveries": [{"attempt": i} for i in range(n_recoveries)], "executed_actions": [],
+            "n_attempts": len(attempts), "n_recoveries": n_recoveries}
+
+
+def synthetic_trial(task_name: str, scene_path: str, method: str, budget_s: float, seed: int) -> dict[str, Any]:
     """A fake trial lasting `budget_s` seconds with a deterministic, method-dependent outcome."""
     scene = Path(scene_path).stem
     time.sleep(budget_s)
@@ -86,43 +93,16 @@ def synthetic_trial(
     skill = 0.3 + 0.6 * _unit(task_name, method)  # per-method success tendency
     reached = rng.random() < skill
     final = float(rng.uniform(0.0, 0.05) if reached else 0.05 + rng.exponential(0.08))
-    n_attempts = int(rng.integers(1, 5))
-    attempts = [
-        {
-            "time": round(budget_s / n_attempts, 6),
-            "status": "exact" if reached else "approximate",
-            "tree_size": int(rng.integers(10, 2000)),
-        }
-        for _ in range(n_attempts)
-    ]
-    return {
-        "method": method,
-        "task": task_name,
-        "scene": scene,
-        "seed": seed,
-        "attempts": attempts,
-        "executed_actions": [],
-        "recoveries": int(rng.integers(0, 3)),
-        "final_distance": final,
-        "success": final <= 0.05,
-        "time_s": float(budget_s),
-    }
+    n = int(rng.integers(1, 5))
+    attempts = [{"index": i, "planning_time": budget_s / n, "status": "exact" if reached else "approximate",
+                 "tree_size": int(rng.integers(10, 2000))} for i in range(n)]
+    return _record(task_name, scene_path, method, budget_s, seed, final, float(budget_s), attempts,
+                   int(rng.integers(0, 3)))
 
 
 def noop_trial(task_name: str, scene_path: str, method: str, budget_s: float, seed: int) -> dict[str, Any]:
     """Does nothing: what is left of a run's time is the benchmark's own cost."""
-    return {
-        "method": method,
-        "task": task_name,
-        "scene": Path(scene_path).stem,
-        "seed": seed,
-        "attempts": [],
-        "executed_actions": [],
-        "recoveries": 0,
-        "final_distance": 0.0,
-        "success": True,
-        "time_s": 0.0,
-    }
+    return _record(task_name, scene_path, method, budget_s, seed, 0.0, 0.0, [], 0)
 
 
 def resolve_trial_function(spec: str, models_dir: str | None = None) -> TrialFunction:
@@ -136,8 +116,7 @@ def resolve_trial_function(spec: str, models_dir: str | None = None) -> TrialFun
     module_name, _, attr = spec.partition(":")
     if not module_name or not attr:
         raise RopePlanningError(
-            f"unknown trial function {spec!r} (expected one of "
-            f"{', '.join(BUILTIN_TRIALS)} or MODULE:FUNCTION)"
+            f"unknown trial function {spec!r} (expected one of {', '.join(BUILTIN_TRIALS)} or MODULE:FUNCTION)"
         )
     try:
         fn = getattr(importlib.import_module(module_name), attr)
