@@ -78,8 +78,10 @@ def draw_plan(vis: meshcat.Visualizer, task: Task, tree_edges: np.ndarray | None
     if planned_states is not None:
         goal_pts = task.goal_point(planned_states).astype(np.float32)
         plan["path"].set_object(g.Line(g.PointsGeometry(goal_pts.T), g.LineBasicMaterial(color=PLAN_COLOR)))
-        plan["path_points"].set_object(g.Points(g.PointsGeometry(goal_pts.T),
-                                                g.PointsMaterial(size=0.02, color=PLAN_COLOR)))
+        rgb = np.array([(PLAN_COLOR >> 16) & 255, (PLAN_COLOR >> 8) & 255, PLAN_COLOR & 255]) / 255.0
+        colors = np.repeat(rgb[:, None], len(goal_pts), axis=1).astype(np.float32)
+        plan["path_points"].set_object(g.Points(g.PointsGeometry(goal_pts.T, colors),
+                                                g.PointsMaterial(size=0.02)))
         pick = np.unique(np.linspace(0, len(planned_states) - 1, min(MAX_GHOSTS, len(planned_states))).astype(int))
         rope = task.rope_points(planned_states[pick])
         segments = np.stack([rope[:, :-1], rope[:, 1:]], axis=2).reshape(-1, 2, 3)

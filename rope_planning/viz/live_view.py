@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -14,9 +16,19 @@ from rope_planning.tasks import Task
 from rope_planning.viz.html_export import build_scene
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 @contextmanager
 def live_visualizer() -> Iterator[meshcat.Visualizer]:
-    """A `meshcat.Visualizer` with its server subprocess (127.0.0.1), killed when the block exits."""
+    """A `meshcat.Visualizer` with its server subprocess (127.0.0.1), killed when the block exits.
+
+    The server runs in its own session (Ctrl-C does not reach it), so SIGTERM is turned into
+    KeyboardInterrupt while the block runs, to kill the server on `kill` too.
+    """
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None
     vis = meshcat.Visualizer()
     try:
         yield vis
@@ -25,6 +37,8 @@ def live_visualizer() -> Iterator[meshcat.Visualizer]:
         if proc is not None and proc.poll() is None:
             proc.kill()
             proc.wait()
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def show_live(task: Task, scene: Scene, states: np.ndarray | None = None, fps: float = 4.0,

@@ -24,8 +24,9 @@ from meshcat.servers.tree import SceneTree, find_node, walk
 
 _VIEWER_JS = os.path.join(os.path.dirname(meshcat.__file__), "viewer", "dist", "main.min.js")
 
-# The page meshcat's own server returns for `get_scene`, except that the commands are replayed
-# strictly in order (the server's page starts all of them at once).
+# The page meshcat's own server returns for `get_scene`, except that the commands are decoded and
+# applied synchronously, in order, before the first frame (the server's page fetches each one as
+# a data: URL, all at once, so a large scene appears piece by piece and out of order).
 _PAGE = """<!DOCTYPE html>
 <html>
 <head><meta charset="utf-8"><title>{title}</title>
@@ -42,13 +43,15 @@ body {{ margin: 0; }}
 <script>
 var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 var commands = {commands};
-(async () => {{
-  for (const blob of commands) {{
-    const buffer = await (await fetch("data:application/octet-binary;base64," + blob)).arrayBuffer();
-    viewer.handle_command_bytearray(new Uint8Array(buffer));
+for (const blob of commands) {{
+  const bytes = Uint8Array.from(atob(blob), (c) => c.charCodeAt(0));
+  try {{
+    viewer.handle_command_bytearray(bytes);
+  }} catch (err) {{
+    console.error("meshcat command failed:", err);
   }}
-  document.body.dataset.loaded = commands.length;
-}})();
+}}
+document.body.dataset.commands = commands.length;
 </script>
 </body>
 </html>
