@@ -3,6 +3,7 @@ kind: recovery
 hidden: [128, 128]
 n_samples: 32          # actions sampled per state to label "stuck" and the recovery probability
 positive_weight: null  # null = n_negative / n_positive
+max_trajectories: 400  # label only the first N trajectories (about 12 ms per state on one core); 0 = all
 train:
   lr: 0.001
   batch_size: 64

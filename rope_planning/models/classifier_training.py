@@ -50,7 +50,7 @@ def bce_loss(clf: LearnedClassifier, vec: torch.Tensor, grid: torch.Tensor | Non
 
 
 def train_classifier(dynamics: Any, data: TrajectorySet, config: ClassifierConfig, out: str | Path | None = None,
-                     dynamics_path: str | None = None, progress: bool = True
+                     sources: dict[str, str] | None = None, progress: bool = True
                      ) -> tuple[LearnedClassifier, FitResult, dict[str, Any]]:
     """Label `data` with `dynamics`, balance the training split, train; with `out`, write the run dir.
 
@@ -70,8 +70,8 @@ def train_classifier(dynamics: Any, data: TrajectorySet, config: ClassifierConfi
         raise RopePlanningError(f"all {len(train)} training transitions have the same label at threshold "
                                 f"{threshold} m: collect more constrained data or change threshold")
     stats = {"threshold": threshold, "labelled": len(labelled), "positive_fraction": float(labelled.label.mean()),
-             "train_examples": len(train), "val_examples": len(val), "dynamics": dynamics_path or "",
-             "dynamics_dataset_id": getattr(dynamics, "dataset_id", "")}
+             "train_examples": len(train), "val_examples": len(val),
+             "dynamics_dataset_id": getattr(dynamics, "dataset_id", ""), **(sources or {})}
     tv, tg = encode(clf, train)
     vv, vg = encode(clf, val)
     clf.net.norm.fit(tv.numpy())

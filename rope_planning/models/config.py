@@ -108,6 +108,7 @@ class RecoveryConfig:
     hidden: list[int] = field(default_factory=lambda: [128, 128])
     n_samples: int = 32
     positive_weight: float | None = None  # None = n_negative / n_positive
+    max_trajectories: int = 0  # label only the first N trajectories (about 12 ms per state); 0 = all
     train: TrainConfig = field(default_factory=lambda: TrainConfig(val_fraction=0.2))
 
 

@@ -83,8 +83,9 @@ def fit_normalizers(model: LearnedDynamics, data: TrajectorySet) -> None:
 
 
 def train_dynamics(data: TrajectorySet, config: DynamicsConfig, out: str | Path | None = None,
-                   progress: bool = True) -> tuple[LearnedDynamics, FitResult]:
-    """Train on `data` (trajectory-level validation split); with `out`, write the run directory."""
+                   progress: bool = True, sources: dict[str, str] | None = None) -> tuple[LearnedDynamics, FitResult]:
+    """Train on `data` (trajectory-level validation split); with `out`, write the run directory
+    (`sources`, e.g. the dataset path, are recorded in its config.yaml)."""
     torch.manual_seed(config.train.seed)
     model = LearnedDynamics(data.task, config, data.dataset_id)
     train_idx, val_idx = split_indices(len(data), config.train.val_fraction, config.train.seed)
@@ -104,7 +105,7 @@ def train_dynamics(data: TrajectorySet, config: DynamicsConfig, out: str | Path 
     if out is not None:
         run = prepare_run_dir(out, config_to_dict(config), {
             "dataset_id": data.dataset_id, "task": data.task.name, "trajectories": len(data),
-            "steps": data.steps, "val_trajectories": val_idx.tolist()})
+            "steps": data.steps, **(sources or {}), "val_trajectories": val_idx.tolist()})
     result = fit(model.net, loss_on(tw), len(tw), len(vw), config.train, val_loss_fn=loss_on(vw),
                  log_path=run / "metrics.jsonl" if run else None, desc=f"dynamics ({config.variant})",
                  progress=progress)

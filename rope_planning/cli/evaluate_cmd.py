@@ -1,0 +1,110 @@
+"""`rope-planning evaluate {dynamics,classifier,recovery}`: figures of a trained run on a dataset."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from rope_planning.models.run_paths import dependency, run_info
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("evaluate", help="evaluate a trained dynamics, classifier or recovery run",
+                       description="Evaluate on the held-out part of DIR when DIR is the run's training "
+                                   "dataset, else on all of it.")
+    kinds = p.add_subparsers(dest="model", metavar="MODEL", required=True)
+
+    d = kinds.add_parser("dynamics", help="1-step / multi-step error, NLL, calibration, OOD AUROC")
+    d.add_argument("--constrained", type=Path,
+                   help="constrained dataset: AUROC of the model's uncertainty, free (0) vs constrained (1)")
+    d.add_argument("--horizon", type=int, default=10, help="open-loop steps of the multi-step error")
+    d.set_defaults(func=run_dynamics)
+
+    c = kinds.add_parser("classifier", help="accuracy, balanced accuracy, precision/recall, AUROC, ECE, "
+                                            "baselines, cost per query")
+    c.add_argument("--dynamics", type=Path, help="dynamics run (default: the one it was trained with)")
+    c.add_argument("--free-data", type=Path,
+                   help="the dynamics' training data, for the nearest-neighbour baseline (default: recorded)")
+    c.set_defaults(func=run_classifier)
+
+    r = kinds.add_parser("recovery", help="escape rate of the network's action vs a random valid action")
+    r.add_argument("--dynamics", type=Path, help="dynamics run (default: the one it was trained with)")
+    r.add_argument("--classifier", type=Path, help="classifier run (default: the one it was trained with)")
+    r.add_argument("--states", type=int, default=100, help="held-out stuck states to simulate")
+    r.set_defaults(func=run_recovery)
+
+    for k in (d, c, r):
+        k.add_argument("run", type=Path, help="run directory or checkpoint")
+        k.add_argument("--data", required=True, type=Path, help="dataset directory")
+        k.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+        k.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else f"{v:.4g}"
+    return str(v)
+
+
+def _report(figures: dict[str, Any], path: Path | None) -> int:
+    flat = {k: v for k, v in figures.items() if not isinstance(v, dict)}
+    for k, v in flat.items():
+        print(f"{k:32s} {_fmt(v)}")
+    tables = {k: v for k, v in figures.items() if isinstance(v, dict)}
+    if tables:
+        columns = {"classifier": tables.get("classifier", {}), **tables.get("baselines", {})}
+        metrics = ["accuracy", "balanced_accuracy", "precision", "recall", "auroc", "ece"]
+        print(f"\n{'':22s}" + "".join(f"{m:>19s}" for m in metrics))
+        for name, row in columns.items():
+            print(f"{name:22s}" + "".join(f"{_fmt(row.get(m, float('nan'))):>19s}" for m in metrics))
+    if path:
+        path.write_text(json.dumps(figures, indent=1, default=float) + "\n")
+        print(f"\nwrote {path}")
+    return 0
+
+
+def run_dynamics(args: argparse.Namespace) -> int:
+    from rope_planning.models.dynamics import load_dynamics
+    from rope_planning.models.dynamics_evaluation import evaluate_dynamics
+    from rope_planning.models.trajectories import load_trajectories
+
+    torch.set_num_threads(args.threads)
+    data = load_trajectories(args.data)
+    model = load_dynamics(args.run, data.task)
+    constrained = load_trajectories(args.constrained) if args.constrained else None
+    return _report(evaluate_dynamics(model, data, constrained, args.horizon), args.json)
+
+
+def run_classifier(args: argparse.Namespace) -> int:
+    from rope_planning.models.classifier import load_classifier
+    from rope_planning.models.classifier_evaluation import evaluate_classifier
+    from rope_planning.models.dynamics import load_dynamics
+    from rope_planning.models.trajectories import load_trajectories
+
+    torch.set_num_threads(args.threads)
+    data = load_trajectories(args.data)
+    dynamics = load_dynamics(dependency(args.run, "dynamics", args.dynamics), data.task)
+    clf = load_classifier(args.run, data.task, dynamics)
+    free_path = args.free_data or run_info(dependency(args.run, "dynamics", args.dynamics)).get("data")
+    free = load_trajectories(free_path) if free_path and Path(free_path).exists() else None
+    return _report(evaluate_classifier(clf, dynamics, data, free), args.json)
+
+
+def run_recovery(args: argparse.Namespace) -> int:
+    from rope_planning.models.classifier import load_classifier
+    from rope_planning.models.dynamics import load_dynamics
+    from rope_planning.models.recovery import load_recovery
+    from rope_planning.models.recovery_training import evaluate_recovery
+    from rope_planning.models.trajectories import load_trajectories
+
+    torch.set_num_threads(args.threads)
+    data = load_trajectories(args.data)
+    dynamics = load_dynamics(dependency(args.run, "dynamics", args.dynamics), data.task)
+    clf = load_classifier(dependency(args.run, "classifier", args.classifier), data.task, dynamics)
+    model = load_recovery(args.run, data.task)
+    return _report(evaluate_recovery(model, dynamics, clf, data, args.states), args.json)

@@ -1,0 +1,104 @@
+"""`rope-planning train {dynamics,classifier,recovery}`: train a network into a run directory."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import torch
+
+from rope_planning.models.run_paths import resolve_run
+from rope_planning.models.checkpoint import CHECKPOINT_NAME
+from rope_planning.models.config import load_config, preset_names
+
+
+def _common(p: argparse.ArgumentParser, default_preset: str) -> None:
+    p.add_argument("--data", required=True, type=Path, help="dataset directory (rope-planning collect)")
+    p.add_argument("--out", required=True, type=Path, help="run directory to write")
+    p.add_argument("--config", default=default_preset,
+                   help=f"preset name or YAML file (default {default_preset}; presets: {', '.join(preset_names())})")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("overrides", nargs="*", metavar="KEY=VALUE",
+                   help="config overrides, e.g. hidden=[512,512] train.horizon=10 variant=gaussian")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train the dynamics, classifier or recovery network",
+                       description="Train one network; writes RUN/config.yaml, RUN/metrics.jsonl and "
+                                   f"RUN/{CHECKPOINT_NAME}.")
+    kinds = p.add_subparsers(dest="model", metavar="MODEL", required=True)
+    d = kinds.add_parser("dynamics", help="residual dynamics on unconstrained data (or --config full_dynamics "
+                                          "on constrained data)")
+    _common(d, "dynamics")
+    d.set_defaults(func=run_dynamics)
+    c = kinds.add_parser("classifier", help="reliability classifier on constrained data")
+    _common(c, "classifier")
+    c.add_argument("--dynamics", required=True, type=Path, help="dynamics run (or checkpoint) to label with")
+    c.set_defaults(func=run_classifier)
+    r = kinds.add_parser("recovery", help="recovery network on constrained data")
+    _common(r, "recovery")
+    r.add_argument("--dynamics", required=True, type=Path, help="dynamics run")
+    r.add_argument("--classifier", required=True, type=Path, help="classifier run")
+    r.set_defaults(func=run_recovery)
+
+
+def _done(kind: str, out: Path, result, started: float) -> int:
+    size = (out / CHECKPOINT_NAME).stat().st_size / 1e6
+    print(f"trained {kind}: best epoch {result.best_epoch} of {result.epochs}, validation loss "
+          f"{result.best_val_loss:.4g}, {time.perf_counter() - started:.1f} s; wrote {out / CHECKPOINT_NAME} "
+          f"({size:.2f} MB)")
+    return 0
+
+
+def run_dynamics(args: argparse.Namespace) -> int:
+    from rope_planning.models.dynamics_training import train_dynamics
+    from rope_planning.models.trajectories import load_trajectories
+
+    torch.set_num_threads(args.threads)
+    started = time.perf_counter()
+    config = load_config("dynamics", args.config, args.overrides)
+    data = load_trajectories(args.data)
+    _, result = train_dynamics(data, config, args.out, progress=not args.quiet,
+                               sources={"data": str(args.data.resolve())})
+    return _done("dynamics", args.out, result, started)
+
+
+def run_classifier(args: argparse.Namespace) -> int:
+    from rope_planning.models.classifier_training import train_classifier
+    from rope_planning.models.dynamics import load_dynamics
+    from rope_planning.models.trajectories import load_trajectories
+
+    torch.set_num_threads(args.threads)
+    started = time.perf_counter()
+    config = load_config("classifier", args.config, args.overrides)
+    data = load_trajectories(args.data)
+    dynamics = load_dynamics(args.dynamics, data.task)
+    _, result, stats = train_classifier(dynamics, data, config, args.out, progress=not args.quiet,
+                                        sources={"data": str(args.data.resolve()),
+                                                 "dynamics": str(resolve_run(args.dynamics))})
+    print(f"labels: {stats['labelled']} transitions, {100 * stats['positive_fraction']:.1f} % reliable at "
+          f"{stats['threshold']} m; {stats['train_examples']} balanced training examples")
+    return _done("classifier", args.out, result, started)
+
+
+def run_recovery(args: argparse.Namespace) -> int:
+    from rope_planning.models.classifier import load_classifier
+    from rope_planning.models.dynamics import load_dynamics
+    from rope_planning.models.recovery_training import train_recovery
+    from rope_planning.models.trajectories import load_trajectories
+
+    torch.set_num_threads(args.threads)
+    started = time.perf_counter()
+    config = load_config("recovery", args.config, args.overrides)
+    data = load_trajectories(args.data)
+    dynamics = load_dynamics(args.dynamics, data.task)
+    classifier = load_classifier(args.classifier, data.task, dynamics)
+    _, result, stats = train_recovery(dynamics, classifier, data, config, args.out, progress=not args.quiet,
+                                      sources={"data": str(args.data.resolve()),
+                                               "dynamics": str(resolve_run(args.dynamics)),
+                                               "classifier": str(resolve_run(args.classifier))})
+    print(f"labels: {stats['states']} states, {100 * stats['stuck_fraction']:.1f} % stuck; "
+          f"{stats['train_examples']} training examples, {100 * stats['positive_fraction']:.1f} % positive")
+    return _done("recovery", args.out, result, started)

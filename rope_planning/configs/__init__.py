@@ -1,0 +1,1 @@
+"""Named YAML presets of the learned models (see rope_planning.models.config)."""

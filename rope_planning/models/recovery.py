@@ -1,0 +1,120 @@
+"""Recovery network: scores actions by the probability that they lead back to trusted states.
+
+Recovery probability of a state (the label, as in the reference): sample `n` valid actions,
+propagate each with the dynamics, and take the fraction the classifier accepts (p > 0.5). A state
+with probability 0 is "stuck". The network sees a stuck state and an action (plus the signed
+distance of the obstacles at the gripper and rope points) and predicts the recovery probability
+of the state the action leads to.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from scipy.special import expit
+from torch import nn
+
+from rope_planning.geometry.collision import CollisionWorld
+from rope_planning.geometry.obstacles import Obstacle
+from rope_planning.models.checkpoint import load_checkpoint, save_checkpoint
+from rope_planning.models.config import RecoveryConfig, config_from_dict, config_to_dict
+from rope_planning.models.features import per_sample_obstacles, sdf_feature_dim, sdf_features, to_local
+from rope_planning.models.networks import EnsembleMLP, Normalizer
+from rope_planning.sim.action_sampling import sample_valid_actions
+from rope_planning.tasks import Task
+
+ACCEPT = 0.5  # the planner's classifier threshold
+
+
+class RecoveryNet(nn.Module):
+    """features [B, F] -> logit [B] of the recovery probability."""
+
+    def __init__(self, in_dim: int, config: RecoveryConfig):
+        super().__init__()
+        self.norm = Normalizer(in_dim)
+        self.mlp = EnsembleMLP(in_dim, 1, config.hidden, 1, 0.0, config.train.seed)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.mlp(self.norm(x)[None])[0, :, 0]
+
+
+class LearnedRecovery:
+    """Implements `RecoveryModel`."""
+
+    kind = "recovery"
+
+    def __init__(self, task: Task, config: RecoveryConfig, dataset_id: str = ""):
+        self.task = task
+        self.config = config
+        self.dataset_id = dataset_id
+        self.meta: dict[str, Any] = {}
+        self.net = RecoveryNet(task.state_dim + task.action_dim + sdf_feature_dim(task, True), config)
+        self.net.eval()
+
+    @property
+    def task_name(self) -> str:
+        return self.task.name
+
+    def features(self, states: np.ndarray, actions: np.ndarray, obstacles: Any) -> np.ndarray:
+        """[B, S], [B, A], obstacles (shared or per sample) -> [B, F] float32."""
+        states = np.asarray(states, dtype=np.float32)
+        local, _ = to_local(self.task, states)
+        env = sdf_features(self.task, states, obstacles, gradient=True)
+        return np.concatenate([local, np.asarray(actions, dtype=np.float32), env], axis=1)
+
+    @torch.no_grad()
+    def recovery_probability(self, states: np.ndarray, actions: np.ndarray,
+                             obstacles: list[Obstacle]) -> np.ndarray:
+        """[B, S], [B, A], obstacles -> [B] predicted recovery probability in [0, 1]."""
+        if np.shape(states)[-1] != self.task.state_dim:
+            raise ValueError(f"states must be [B, {self.task.state_dim}], got {np.shape(states)}")
+        x = torch.from_numpy(self.features(states, actions, obstacles))
+        return expit(self.net(x).numpy())
+
+    def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
+        return save_checkpoint(path, self.kind, self.net.state_dict(), self.task, config_to_dict(self.config),
+                               self.dataset_id, extra)
+
+
+def load_recovery(path: str | Path, task: Task | None = None) -> LearnedRecovery:
+    tensors, meta, task = load_checkpoint(path, LearnedRecovery.kind, task)
+    model = LearnedRecovery(task, config_from_dict(meta["config"], "recovery"), meta["dataset_id"])
+    model.net.load_state_dict(tensors)
+    model.meta = meta
+    return model
+
+
+class WorldCache:
+    """One `CollisionWorld` per obstacle list (keyed by the list object)."""
+
+    def __init__(self) -> None:
+        self._worlds: dict[int, tuple[list[Obstacle], CollisionWorld | None]] = {}
+
+    def __call__(self, obstacles: list[Obstacle]) -> CollisionWorld | None:
+        hit = self._worlds.get(id(obstacles))
+        if hit is None or hit[0] is not obstacles:
+            hit = (obstacles, CollisionWorld(obstacles) if obstacles else None)
+            self._worlds[id(obstacles)] = hit
+        return hit[1]
+
+
+def true_recovery_probability(dynamics: Any, classifier: Any, task: Task, states: np.ndarray, obstacles: Any,
+                              rng: np.random.Generator, n: int = 32, worlds: WorldCache | None = None
+                              ) -> np.ndarray:
+    """The label: fraction of `n` sampled valid actions from each state [B, S] that the classifier
+    accepts after propagating with the dynamics -> [B]."""
+    states = np.asarray(states, dtype=np.float32)
+    obs = per_sample_obstacles(obstacles, len(states))
+    worlds = worlds or WorldCache()
+    actions = np.concatenate([sample_valid_actions(task, s, rng, n, worlds(o)) for s, o in zip(states, obs)])
+    rep_states = np.repeat(states, n, axis=0)
+    rep_obs = [o for o in obs for _ in range(n)]
+    out = []
+    for i in range(0, len(rep_states), 4096):
+        sl = slice(i, i + 4096)
+        pred = dynamics.predict(rep_states[sl], actions[sl], rep_obs[sl])
+        out.append(classifier.p_reliable(rep_states[sl], actions[sl], pred, rep_obs[sl]) > ACCEPT)
+    return np.concatenate(out).reshape(len(states), n).mean(1)

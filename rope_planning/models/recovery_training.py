@@ -1,0 +1,134 @@
+"""Recovery labels from constrained trajectories, training, and the escape-rate evaluation."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from rope_planning.errors import RopePlanningError
+from rope_planning.models.config import RecoveryConfig, config_to_dict
+from rope_planning.models.dynamics_evaluation import held_out
+from rope_planning.models.metrics import auroc
+from rope_planning.models.recovery import LearnedRecovery, WorldCache, true_recovery_probability
+from rope_planning.models.training import FitResult, fit, prepare_run_dir
+from rope_planning.models.trajectories import TrajectorySet, split_indices
+from rope_planning.sim import RopeEnv, sample_valid_action, sample_valid_actions
+
+
+@dataclass
+class RecoveryExamples:
+    """Stuck states [N, S], the data's actions from them [N, A], target = recovery probability of
+    the true next state [N], trajectory index [N], and the probability of every state [M, T+1]."""
+
+    states: np.ndarray
+    actions: np.ndarray
+    target: np.ndarray
+    trajectory: np.ndarray
+    obstacles: list[list[Any]]
+    state_probability: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.target)
+
+
+def recovery_examples(dynamics: Any, classifier: Any, data: TrajectorySet, n_samples: int, seed: int,
+                      progress: bool = False) -> RecoveryExamples:
+    """Label every state of `data` with its recovery probability; examples start in stuck states."""
+    rng = np.random.default_rng(seed)
+    worlds = WorldCache()
+    m, t1 = data.states.shape[:2]
+    prob = np.zeros((m, t1))
+    for i in tqdm(range(m), desc="recovery labels", unit="traj", disable=not progress, leave=False):
+        obs = data.scenes[i].obstacles
+        prob[i] = true_recovery_probability(dynamics, classifier, data.task, data.states[i], obs, rng,
+                                            n_samples, worlds)
+    traj, step = np.nonzero(prob[:, :-1] <= 0.0)
+    return RecoveryExamples(data.states[traj, step], data.actions[traj, step], prob[traj, step + 1], traj,
+                            [data.scenes[i].obstacles for i in traj], prob)
+
+
+def weighted_bce(model: LearnedRecovery, x: torch.Tensor, y: torch.Tensor, pos_weight: float) -> Any:
+    w = torch.where(y > 0, torch.tensor(pos_weight), torch.tensor(1.0))
+
+    def loss(idx: np.ndarray) -> torch.Tensor:
+        return torch.nn.functional.binary_cross_entropy_with_logits(model.net(x[idx]), y[idx], weight=w[idx])
+    return loss
+
+
+def train_recovery(dynamics: Any, classifier: Any, data: TrajectorySet, config: RecoveryConfig,
+                   out: str | Path | None = None, sources: dict[str, str] | None = None, progress: bool = True
+                   ) -> tuple[LearnedRecovery, FitResult, dict[str, Any]]:
+    """Label `data`, train on stuck-state examples of the training trajectories; returns statistics."""
+    torch.manual_seed(config.train.seed)
+    model = LearnedRecovery(data.task, config, data.dataset_id)
+    if config.max_trajectories and len(data) > config.max_trajectories:
+        data = data.subset(np.arange(config.max_trajectories))
+    ex = recovery_examples(dynamics, classifier, data, config.n_samples, config.train.seed, progress)
+    train_traj, val_traj = split_indices(len(data), config.train.val_fraction, config.train.seed)
+    tr = np.isin(ex.trajectory, train_traj)
+    if tr.sum() < 2:
+        raise RopePlanningError(f"only {int(tr.sum())} stuck states in the training trajectories: the classifier "
+                                "rarely rejects every sampled action here; collect more constrained data")
+    x = torch.from_numpy(model.features(ex.states, ex.actions, ex.obstacles))
+    y = torch.from_numpy(ex.target.astype(np.float32))
+    model.net.norm.fit(x[tr].numpy())
+    n_pos = int((y[tr] > 0).sum())
+    pos_weight = config.positive_weight or max(1.0, (int(tr.sum()) - n_pos) / max(n_pos, 1))
+    stats = {"states": int(ex.state_probability.size), "stuck_fraction": float((ex.state_probability <= 0).mean()),
+             "examples": len(ex), "train_examples": int(tr.sum()), "positive_fraction": float((y > 0).float().mean()),
+             "positive_weight": pos_weight, **(sources or {})}
+    run = None
+    if out is not None:
+        run = prepare_run_dir(out, config_to_dict(config), {
+            "dataset_id": data.dataset_id, "task": data.task.name, **stats, "val_trajectories": val_traj.tolist()})
+    ti, vi = np.nonzero(tr)[0], np.nonzero(~tr)[0]
+    result = fit(model.net, weighted_bce(model, x[ti], y[ti], pos_weight), len(ti), len(vi), config.train,
+                 val_loss_fn=weighted_bce(model, x[vi], y[vi], pos_weight) if len(vi) else None,
+                 log_path=run / "metrics.jsonl" if run else None, desc="recovery", progress=progress)
+    model.meta = {"extra": {"val_trajectories": val_traj.tolist()}}
+    if run is not None:
+        model.save(run, extra={**stats, "val_trajectories": val_traj.tolist(),
+                               "train_seconds": round(result.seconds, 2), "best_epoch": result.best_epoch})
+    return model, result, stats
+
+
+def evaluate_recovery(model: LearnedRecovery, dynamics: Any, classifier: Any, data: TrajectorySet,
+                      max_states: int = 100, seed: int = 0) -> dict[str, Any]:
+    """On held-out stuck states: fraction escaped (true next state not stuck) in one simulated action
+    chosen by the network (best of `n_samples` valid actions) versus one random valid action."""
+    data_eval, was_training = held_out(model, data)
+    n = model.config.n_samples
+    ex = recovery_examples(dynamics, classifier, data_eval, n, seed + 1)
+    rng = np.random.default_rng(seed)
+    order = rng.permutation(len(ex))[:max_states]
+    worlds = WorldCache()
+    envs: dict[int, RopeEnv] = {}
+    escaped = {"network": [], "random": []}
+    for i in order:
+        scene = data_eval.scenes[ex.trajectory[i]]
+        obs, state = scene.obstacles, ex.states[i].astype(float)
+        candidates = sample_valid_actions(model.task, state, rng, n, worlds(obs))
+        scores = model.recovery_probability(np.repeat(state[None], n, 0), candidates, obs)
+        choices = {"network": candidates[int(np.argmax(scores))],
+                   "random": sample_valid_action(model.task, state, rng, worlds(obs))}
+        env = envs.setdefault(int(ex.trajectory[i]), RopeEnv(model.task, scene))
+        for name, action in choices.items():
+            env.set_state(state)
+            nxt, _, _, _, _ = env.step(action)
+            p = true_recovery_probability(dynamics, classifier, model.task, nxt[None], obs, rng, n, worlds)[0]
+            escaped[name].append(p > 0.0)
+    pred = model.recovery_probability(ex.states, ex.actions, ex.obstacles) if len(ex) else np.zeros(0)
+    return {
+        "task": model.task.name, "dataset_id": data.dataset_id, "held_out_split": was_training,
+        "stuck_states": len(ex), "stuck_fraction": float((ex.state_probability <= 0).mean()),
+        "evaluated_states": len(order),
+        "escape_rate_network": float(np.mean(escaped["network"])) if order.size else float("nan"),
+        "escape_rate_random": float(np.mean(escaped["random"])) if order.size else float("nan"),
+        "target_auroc": auroc(ex.target > 0, pred) if len(ex) else float("nan"),
+        "target_mae": float(np.mean(np.abs(pred - ex.target))) if len(ex) else float("nan"),
+    }
