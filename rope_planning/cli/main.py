@@ -16,11 +16,7 @@ from rope_planning.version import __version__
 COMMAND_MODULES = (
     "rope_planning.cli.scene_cmd",
     "rope_planning.cli.collect_cmd",
-    "rope_planning.cli.train_cmd",
-    "rope_planning.cli.evaluate_cmd",
     "rope_planning.cli.view_cmd",
-    "rope_planning.cli.train_cmd",
-    "rope_planning.cli.evaluate_cmd",
     "rope_planning.cli.benchmark_cmd",
     "rope_planning.cli.report_cmd",
 )
