@@ -17,6 +17,8 @@ COMMAND_MODULES = (
     "rope_planning.cli.scene_cmd",
     "rope_planning.cli.collect_cmd",
     "rope_planning.cli.view_cmd",
+    "rope_planning.cli.train_cmd",
+    "rope_planning.cli.evaluate_cmd",
     "rope_planning.cli.benchmark_cmd",
     "rope_planning.cli.report_cmd",
 )
