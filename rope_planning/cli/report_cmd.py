@@ -19,7 +19,7 @@ from rope_planning.benchmark.report import (
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "report",
-        help="summarise a benchmark run: success with 95 % CI, paired tests, curve",
+        help="summarise a benchmark run: success with 95 %% CI, paired tests, curve",
         description="Per method: success rate (final distance <= threshold) with a 95 % Wilson "
         "interval, median final distance, mean time, planning attempts and "
         "recoveries; per method against the baseline on the same scenes: exact "
