@@ -1,4 +1,8 @@
-"""Statistics for comparing planners on the same scenes: intervals and paired tests."""
+"""Statistics for comparing planners on the same scenes: intervals and paired tests.
+
+scipy.stats is imported inside the functions: it costs about a second, and the benchmark's
+worker processes import this package without ever needing it.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +10,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 
 def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -15,6 +18,8 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
         raise ValueError(f"need 0 <= successes <= n, got {successes} of {n}")
     if n == 0:
         return 0.0, 1.0
+    from scipy import stats
+
     z = float(stats.norm.ppf(0.5 + confidence / 2))
     p = successes / n
     denom = 1 + z * z / n
@@ -28,6 +33,8 @@ def mcnemar_exact(only_a: int, only_b: int) -> float:
     n = only_a + only_b
     if n == 0:
         return 1.0
+    from scipy import stats
+
     return float(stats.binomtest(only_a, n, 0.5).pvalue)
 
 
@@ -36,6 +43,8 @@ def wilcoxon_paired(a: np.ndarray, b: np.ndarray) -> float:
     diff = np.asarray(a, float) - np.asarray(b, float)
     if diff.size == 0 or not np.any(diff != 0):
         return 1.0
+    from scipy import stats
+
     return float(stats.wilcoxon(diff).pvalue)
 
 
