@@ -1,0 +1,85 @@
+"""Fast, exact gripper-motion validity for many candidate actions at once.
+
+A gripper action is valid when the task's constraints hold at the target and a sphere of radius
+`gripper_clearance(task)` swept along the straight gripper path touches no obstacle (the same rule as
+`rope_planning.sim.action_valid`, which uses python-fcl one sphere at a time). Here the obstacles'
+signed distance is precomputed on a grid over the workspace; since a signed distance is 1-Lipschitz,
+a cell centre farther than radius + half a cell diagonal from every obstacle proves the whole cell
+free, one nearer than radius - half diagonal proves it blocked, and only the few points in cells in
+between are checked exactly, against only the primitives that can reach them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rope_planning.geometry.obstacles import Obstacle, all_primitives
+from rope_planning.geometry.sdf import primitive_sdf
+from rope_planning.sim.action_sampling import gripper_clearance
+from rope_planning.tasks.base import Task
+
+class ClearanceMap:
+    """Swept-sphere collision checks of gripper moves among `obstacles`, vectorised over candidates."""
+
+    def __init__(self, task: Task, obstacles: list[Obstacle], resolution: float = 0.01,
+                 path_resolution: float = 0.01):
+        self.task = task
+        self.obstacles = list(obstacles)
+        self.radius = gripper_clearance(task)
+        self.path_resolution = path_resolution
+        max_len = float(np.max(np.abs(np.concatenate([task.action_low, task.action_high]))))
+        # every gripper moves at most max_len * sqrt(3) per action; a fixed sample count keeps arrays regular
+        n_path = max(2, int(np.ceil(max_len * np.sqrt(3.0) / path_resolution)) + 1)
+        self._u = np.linspace(0.0, 1.0, n_path)[None, None, :, None]  # path fractions [1, 1, P, 1]
+        lo, hi = task.workspace
+        self.lo = lo - resolution
+        self.shape = np.maximum(1, np.ceil((hi - lo) / resolution).astype(int) + 3)
+        self.resolution = resolution
+        self.primitives = all_primitives(self.obstacles)
+        if len(self.primitives) > 62:
+            raise ValueError(f"ClearanceMap supports up to 62 obstacle primitives, got {len(self.primitives)}")
+        # per cell: bit j set when primitive j may come within `radius` of a point of the cell
+        self.near = np.zeros(self.shape, dtype=np.int64)
+        self.blocked = np.zeros(self.shape, dtype=bool)
+        if self.primitives:
+            axes = [self.lo[i] + (np.arange(self.shape[i]) + 0.5) * resolution for i in range(3)]
+            centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+            half_diag = 0.5 * resolution * np.sqrt(3.0)
+            for j, prim in enumerate(self.primitives):
+                d = primitive_sdf(centres, prim)
+                self.blocked |= d < self.radius - half_diag
+                self.near[d <= self.radius + half_diag] |= 1 << j
+
+    def points_blocked(self, points: np.ndarray) -> np.ndarray:
+        """[N, 3] -> [N] bool: a gripper sphere centred there touches an obstacle."""
+        if not self.primitives:
+            return np.zeros(len(points), dtype=bool)
+        idx = np.floor((points - self.lo) / self.resolution).astype(int)
+        inside = np.all((idx >= 0) & (idx < self.shape), axis=-1)
+        idx = np.clip(idx, 0, self.shape - 1)
+        cell = (idx[:, 0], idx[:, 1], idx[:, 2])
+        blocked = self.blocked[cell] & inside
+        near = np.where(inside, self.near[cell], (1 << len(self.primitives)) - 1)
+        near[blocked] = 0
+        unsure = np.flatnonzero(near)
+        if len(unsure):
+            mask = near[unsure]
+            for j in range(len(self.primitives)):
+                hit = unsure[(mask >> j) & 1 == 1]
+                if len(hit):
+                    blocked[hit] |= primitive_sdf(points[hit], self.primitives[j]) < self.radius
+        return blocked
+
+    def actions_valid(self, state: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Validity [K] of actions [K, A] from `state` [S] (constraints at the target, swept path clear)."""
+        start = self.task.grippers(state)  # [G, 3]
+        targets = np.stack([self.task.gripper_targets(state, a) for a in actions])  # [K, G, 3]
+        ok = np.array([self.task.constraints_ok(t) for t in targets], dtype=bool)
+        if not self.primitives or not ok.any():
+            return ok
+        keep = np.flatnonzero(ok)
+        moves = targets[keep] - start[None]  # [k, G, 3]
+        paths = start[None, :, None] + self._u * moves[:, :, None]  # [k, G, P, 3]
+        blocked = self.points_blocked(paths.reshape(-1, 3)).reshape(paths.shape[:3])
+        ok[keep[blocked.any(axis=(1, 2))]] = False
+        return ok

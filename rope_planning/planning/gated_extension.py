@@ -1,0 +1,105 @@
+"""One tree extension of the gated planner: k candidate actions, one batched model call, one gate call.
+
+The OMPL propagator hands over the control it sampled; `GatedExtender.extend` adds k - 1 more random
+controls, drops those whose gripper motion is invalid (constraints, obstacles), predicts the next
+state of the rest in one batched dynamics call, asks the gate which transitions to trust, and returns
+the first accepted one (OMPL's own control first, so k = 1 is the plain gated RRT). An extension in
+which every valid candidate was rejected by the gate counts towards "not progressing".
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from rope_planning.geometry.obstacles import Obstacle
+from rope_planning.models.interfaces import DynamicsModel
+from rope_planning.planning.clearance_map import ClearanceMap
+from rope_planning.planning.transition_gates import TransitionGate
+from rope_planning.tasks.base import Task
+
+
+@dataclass
+class ExtensionStats:
+    """Counters of one planning attempt."""
+
+    extensions: int = 0  # propagator calls
+    accepted: int = 0
+    rejected: int = 0  # every valid candidate rejected by the gate
+    invalid: int = 0  # no candidate with a valid gripper motion and a finite, in-bounds prediction
+    candidates: int = 0  # candidate transitions sent to the model
+    consecutive_rejections: int = 0
+    max_consecutive_rejections: int = 0
+
+    def to_dict(self) -> dict[str, int]:
+        return asdict(self)
+
+
+class GatedExtender:
+    """Batched, gated one-step extension from a tree state. Shapes: S = task.state_dim, A = action_dim."""
+
+    def __init__(self, task: Task, dynamics: DynamicsModel, gate: TransitionGate, clearance: ClearanceMap,
+                 obstacles: list[Obstacle], state_low: np.ndarray, state_high: np.ndarray,
+                 candidates: int = 1, max_consecutive_rejections: int = 32,
+                 rng: np.random.Generator | None = None):
+        self.task = task
+        self.dynamics = dynamics
+        self.gate = gate
+        self.clearance = clearance
+        self.obstacles = list(obstacles)
+        self.state_low = np.asarray(state_low, dtype=float)
+        self.state_high = np.asarray(state_high, dtype=float)
+        self.candidates = candidates
+        self.max_consecutive_rejections = max_consecutive_rejections
+        self.rng = rng or np.random.default_rng(0)
+        self.stats = ExtensionStats()
+
+    def reset(self) -> None:
+        self.stats = ExtensionStats()
+
+    @property
+    def not_progressing(self) -> bool:
+        return self.stats.consecutive_rejections >= self.max_consecutive_rejections
+
+    def candidate_actions(self, action: np.ndarray) -> np.ndarray:
+        """[A] -> [k, A]: the given action then k - 1 uniform ones, all projected onto the admissible set."""
+        extra = self.rng.uniform(self.task.action_low, self.task.action_high,
+                                 (self.candidates - 1, self.task.action_dim))
+        return self.task.clip_action(np.concatenate([np.asarray(action, dtype=float)[None], extra]))
+
+    def predict(self, states: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        if self.gate.needs_uncertainty:
+            mean, disagreement = self.dynamics.predict_with_uncertainty(states, actions, self.obstacles)
+            return np.asarray(mean, dtype=float), np.asarray(disagreement, dtype=float)
+        return np.asarray(self.dynamics.predict(states, actions, self.obstacles), dtype=float), None
+
+    def extend(self, state: np.ndarray, action: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
+        """-> (next state [S] or None when the extension failed, the action [A] that produced it)."""
+        st = self.stats
+        st.extensions += 1
+        cands = self.candidate_actions(action)
+        first = cands[0]
+        cands = cands[self.clearance.actions_valid(state, cands)]
+        if not len(cands):
+            st.invalid += 1
+            return None, first
+        states = np.broadcast_to(state, (len(cands), state.shape[0]))
+        st.candidates += len(cands)
+        pred, disagreement = self.predict(np.ascontiguousarray(states), cands)
+        sane = np.all(np.isfinite(pred) & (pred >= self.state_low) & (pred <= self.state_high), axis=1)
+        if not sane.any():
+            st.invalid += 1
+            return None, cands[0]
+        keep = np.flatnonzero(sane)
+        accepted = self.gate.accept(states[keep], cands[keep], pred[keep],
+                                    None if disagreement is None else disagreement[keep])
+        if not accepted.any():
+            st.rejected += 1
+            st.consecutive_rejections += 1
+            st.max_consecutive_rejections = max(st.max_consecutive_rejections, st.consecutive_rejections)
+            return None, cands[keep[0]]
+        j = keep[int(np.argmax(accepted))]
+        st.accepted += 1
+        st.consecutive_rejections = 0
+        return pred[j], cands[j]

@@ -1,0 +1,154 @@
+"""The planning methods compared in the benchmark, by name: a registry of small recipes.
+
+A method = which dynamics model it plans with, which gate filters transitions, which recovery it
+takes when not progressing, and which planner searches (OMPL or MPPI). `make_method(name)` looks one
+up; `method_names()` lists them in registry order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from rope_planning.errors import RopePlanningError
+from rope_planning.geometry.collision import CollisionWorld
+from rope_planning.models.interfaces import DynamicsModel
+from rope_planning.planning.config import PlannerConfig, ensemble_threshold
+from rope_planning.planning.plan_result import PlanResult
+from rope_planning.planning.recovery_policy import LearnedRecovery, RandomRecovery, RecoveryPolicy
+from rope_planning.planning.transition_gates import (AcceptAll, ClassifierGate, CollisionGate, EnsembleGate,
+                                                     TransitionGate)
+from rope_planning.scenes.scene import Scene
+from rope_planning.tasks.base import Task
+
+MODEL_ROLES = {"dynamics": "a dynamics model", "full_dynamics": "an environment-conditioned (full) dynamics model",
+               "classifier": "a reliability classifier", "recovery": "a recovery model"}
+
+
+class Planner(Protocol):
+    def plan(self, start: np.ndarray, time_limit: float, seed: int = 0) -> PlanResult: ...
+
+
+@dataclass
+class MethodContext:
+    """What a method's factories build from: one task, scene, model bundle and configuration."""
+
+    task: Task
+    scene: Scene
+    models: Any  # has .dynamics, .classifier, .recovery, .full_dynamics (each may be None)
+    config: PlannerConfig
+    world: CollisionWorld
+    rng: np.random.Generator
+
+
+def _no_gate(ctx: MethodContext) -> TransitionGate:
+    return AcceptAll()
+
+
+def _classifier_gate(ctx: MethodContext) -> TransitionGate:
+    return ClassifierGate(ctx.models.classifier, ctx.scene.obstacles, ctx.config.accept_threshold)
+
+
+def _ensemble_gate(ctx: MethodContext) -> TransitionGate:
+    return EnsembleGate(ensemble_threshold(ctx.config, ctx.task.name))
+
+
+def _collision_gate(ctx: MethodContext) -> TransitionGate:
+    return CollisionGate(ctx.task, ctx.scene.obstacles)
+
+
+def _learned_recovery(ctx: MethodContext) -> RecoveryPolicy:
+    return LearnedRecovery(ctx.task, ctx.models.recovery, ctx.world, ctx.config.recovery_samples,
+                           ctx.config.recovery_noise)
+
+
+def _random_recovery(ctx: MethodContext) -> RecoveryPolicy:
+    return RandomRecovery(ctx.task, ctx.world)
+
+
+def _ompl(ctx: MethodContext, dynamics: DynamicsModel, gate: TransitionGate) -> Planner:
+    from rope_planning.planning.ompl_planner import OmplPlanner  # OMPL is imported only when used
+
+    return OmplPlanner(ctx.task, ctx.scene.obstacles, ctx.scene.goal, dynamics, gate, ctx.config, rng=ctx.rng)
+
+
+def _mppi(ctx: MethodContext, dynamics: DynamicsModel, gate: TransitionGate) -> Planner:
+    from rope_planning.planning.mppi_planner import MppiPlanner
+
+    return MppiPlanner(ctx.task, ctx.scene.obstacles, ctx.scene.goal, dynamics, ctx.config, rng=ctx.rng)
+
+
+@dataclass(frozen=True)
+class Method:
+    name: str
+    summary: str
+    gate: Callable[[MethodContext], TransitionGate] = _no_gate
+    recovery: Callable[[MethodContext], RecoveryPolicy] | None = None
+    dynamics: str = "dynamics"  # bundle attribute of the model it plans with
+    needs: tuple[str, ...] = ("dynamics",)
+    search: Callable[[MethodContext, DynamicsModel, TransitionGate], Planner] = _ompl
+
+    def check_models(self, models: Any, task: Task) -> None:
+        """Raise RopePlanningError unless every model the method needs is there and built for `task`."""
+        for role in self.needs:
+            model = getattr(models, role, None)
+            if model is None:
+                raise RopePlanningError(f"method {self.name!r} needs {MODEL_ROLES[role]}, and the models given "
+                                        f"have none")
+            trained_for = getattr(model, "task_name", None)
+            if trained_for != task.name:
+                raise RopePlanningError(f"the {role} model was trained for task {trained_for!r}, "
+                                        f"not {task.name!r}")
+            model_task = getattr(model, "task", None)
+            if model_task is not None and getattr(model_task, "state_dim", task.state_dim) != task.state_dim:
+                raise RopePlanningError(f"the {role} model expects states of {model_task.state_dim} numbers, "
+                                        f"task {task.name!r} here has {task.state_dim}")
+
+    def build(self, ctx: MethodContext) -> tuple[Planner, RecoveryPolicy | None]:
+        self.check_models(ctx.models, ctx.task)
+        dynamics = getattr(ctx.models, self.dynamics)
+        planner = self.search(ctx, dynamics, self.gate(ctx))
+        return planner, (self.recovery(ctx) if self.recovery else None)
+
+
+METHODS: dict[str, Method] = {}
+
+
+def register_method(method: Method) -> Method:
+    if method.name in METHODS:
+        raise ValueError(f"method {method.name!r} registered twice")
+    METHODS[method.name] = method
+    return method
+
+
+def method_names() -> list[str]:
+    return list(METHODS)
+
+
+def make_method(name: str) -> Method:
+    try:
+        return METHODS[name]
+    except KeyError:
+        raise RopePlanningError(f"unknown method {name!r} (choose from {', '.join(METHODS)})") from None
+
+
+for _m in (
+    Method("classifier+recovery", "classifier-gated RRT; learned recovery when not progressing",
+           _classifier_gate, _learned_recovery, needs=("dynamics", "classifier", "recovery")),
+    Method("classifier", "classifier-gated RRT; replan when not progressing",
+           _classifier_gate, needs=("dynamics", "classifier")),
+    Method("classifier+random-recovery", "classifier-gated RRT; a random valid action when not progressing",
+           _classifier_gate, _random_recovery, needs=("dynamics", "classifier")),
+    Method("no-classifier", "RRT trusting the dynamics everywhere"),
+    Method("full-dynamics", "RRT with the environment-conditioned dynamics, no classifier",
+           dynamics="full_dynamics", needs=("full_dynamics",)),
+    Method("ensemble-gating", "RRT rejecting transitions where the dynamics ensemble disagrees; random recovery",
+           _ensemble_gate, _random_recovery),
+    Method("collision-checking", "RRT rejecting transitions whose predicted rope penetrates obstacles; "
+           "random recovery", _collision_gate, _random_recovery),
+    Method("mppi", "MPPI (pytorch_mppi) on the learned dynamics, receding horizon", search=_mppi),
+):
+    register_method(_m)

@@ -1,0 +1,237 @@
+"""Thin adapter from the gated extension to OMPL's kinodynamic planners (ompl.control RRT/SST/KPIECE1).
+
+OMPL state = the task state in scaled coordinates (rope points multiplied by `rope_weight`, so OMPL's
+Euclidean nearest-neighbour metric weighs the rope against the grippers); one OMPL control = one
+task action lasting one propagation step. A transition the gate rejects is propagated to a NaN
+sentinel state, which the validity checker refuses, so OMPL never adds that edge. Planning stops at
+the time limit, on an exact solution, or when the extender reports "not progressing".
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from rope_planning.planning import ompl_quiet  # noqa: F401  (silences nanobind's exit report first)
+from ompl import base as ob  # noqa: E402
+from ompl import control as oc  # noqa: E402
+from ompl import util as ou  # noqa: E402
+from rope_planning.errors import RopePlanningError  # noqa: E402
+from rope_planning.geometry.obstacles import Obstacle  # noqa: E402
+from rope_planning.models.interfaces import DynamicsModel  # noqa: E402
+from rope_planning.planning.clearance_map import ClearanceMap  # noqa: E402
+from rope_planning.planning.config import PlannerConfig  # noqa: E402
+from rope_planning.planning.gated_extension import GatedExtender  # noqa: E402
+from rope_planning.planning.plan_result import PlanResult, rollout, sample_tree_edges  # noqa: E402
+from rope_planning.planning.transition_gates import TransitionGate  # noqa: E402
+from rope_planning.tasks.base import Task  # noqa: E402
+
+ou.setLogLevel(ou.LOG_WARN)
+_seeded = False
+
+
+def _seed_ompl(seed: int) -> None:
+    """OMPL's random generator can be seeded once per process (later calls only print an error)."""
+    global _seeded
+    if not _seeded:
+        ou.RNG.setSeed(int(seed) % (2 ** 31 - 2) + 1)
+        _seeded = True
+
+
+def state_bounds(task: Task, rope_margin: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Planner state bounds ([S], [S], m): grippers in the workspace, rope points within
+    `rope_margin` (default: the rope length) of it."""
+    lo, hi = task.workspace
+    margin = task.rope.length if rope_margin is None else rope_margin
+    g, n = task.n_grippers, task.n_points
+    low = np.concatenate([np.tile(lo, g), np.tile(lo - margin, n)])
+    high = np.concatenate([np.tile(hi, g), np.tile(hi + margin, n)])
+    return low, high
+
+
+def _make_rrt(si: oc.SpaceInformation, config: PlannerConfig, space: ob.StateSpace, goal_dims: list[int]):
+    planner = oc.RRT(si)
+    planner.setGoalBias(config.goal_bias)
+    return planner
+
+
+def _make_sst(si: oc.SpaceInformation, config: PlannerConfig, space: ob.StateSpace, goal_dims: list[int]):
+    try:
+        return oc.SST(si)
+    except TypeError:  # ompl 2.0.1's nanobind bindings declare control.SST without a constructor
+        raise RopePlanningError("planner SST is not usable with the installed ompl Python bindings "
+                                "(no constructor); use RRT, KPIECE1 or EST") from None
+
+
+def _register_goal_projection(space: ob.StateSpace, goal_dims: list[int]) -> None:
+    """KPIECE1 and EST grow cells of a projection: the goal point's coordinates, 5 cm cells."""
+    space.registerDefaultProjection(
+        ob.RealVectorOrthogonalProjectionEvaluator(space, [0.05] * len(goal_dims), goal_dims))
+
+
+def _make_kpiece(si: oc.SpaceInformation, config: PlannerConfig, space: ob.StateSpace, goal_dims: list[int]):
+    _register_goal_projection(space, goal_dims)
+    return oc.KPIECE1(si)  # OMPL's default goal bias (0.05); the bindings expose no setter
+
+
+def _make_est(si: oc.SpaceInformation, config: PlannerConfig, space: ob.StateSpace, goal_dims: list[int]):
+    _register_goal_projection(space, goal_dims)
+    return oc.EST(si)
+
+
+PLANNERS = {"RRT": _make_rrt, "SST": _make_sst, "KPIECE1": _make_kpiece, "EST": _make_est}
+
+
+def goal_dims(task: Task) -> list[int]:
+    """State indices of the goal point's coordinates (x, y for planar goals)."""
+    idx = task.goal_point(np.arange(task.state_dim, dtype=float))
+    if not np.allclose(idx, np.round(idx)):
+        raise ValueError(f"task {task.name!r}: the goal point is not a single state point")
+    return [int(i) for i in np.round(idx)[: 2 if task.goal_planar else 3]]
+
+
+class OmplPlanner:
+    """Plans in one scene with one dynamics model and one gate; `plan` may be called repeatedly."""
+
+    def __init__(self, task: Task, obstacles: list[Obstacle], goal: np.ndarray, dynamics: DynamicsModel,
+                 gate: TransitionGate, config: PlannerConfig, clearance: ClearanceMap | None = None,
+                 rng: np.random.Generator | None = None):
+        self.task = task
+        self.obstacles = list(obstacles)
+        self.goal = np.asarray(goal, dtype=float)
+        self.dynamics = dynamics
+        self.config = config
+        self.rng = rng or np.random.default_rng(0)
+        self.low, self.high = state_bounds(task, config.rope_bounds_margin)
+        g = 3 * task.n_grippers
+        self.scale = np.concatenate([np.ones(g), np.full(task.state_dim - g, config.rope_weight)])
+        self.clearance = clearance or ClearanceMap(task, obstacles, config.clearance_resolution)
+        self.extender = GatedExtender(task, dynamics, gate, self.clearance, obstacles, self.low, self.high,
+                                      config.candidates_per_extension, config.max_consecutive_rejections,
+                                      self.rng)
+        self.goal_dims = goal_dims(task)
+
+    # ---- conversion at the OMPL boundary -------------------------------------------------
+    def _read(self, s: ob.State) -> np.ndarray:
+        return np.fromiter((s[i] for i in range(self.task.state_dim)), float, self.task.state_dim) / self.scale
+
+    def _write(self, s: ob.State, x: np.ndarray) -> None:
+        for i, v in enumerate((x * self.scale).tolist()):
+            s[i] = v
+
+    def _build(self, start: np.ndarray) -> tuple[oc.SpaceInformation, ob.ProblemDefinition, object]:
+        S, A = self.task.state_dim, self.task.action_dim
+        space = ob.RealVectorStateSpace(S)
+        bounds = ob.RealVectorBounds(S)
+        low, high = self.low * self.scale, self.high * self.scale
+        for i in range(S):
+            bounds.setLow(i, float(low[i]))
+            bounds.setHigh(i, float(max(high[i], low[i] + 1e-6)))
+        space.setBounds(bounds)
+        cspace = oc.RealVectorControlSpace(space, A)
+        cbounds = ob.RealVectorBounds(A)
+        for i in range(A):
+            cbounds.setLow(i, float(self.task.action_low[i]))
+            cbounds.setHigh(i, float(self.task.action_high[i]))
+        cspace.setBounds(cbounds)
+        si = oc.SpaceInformation(space, cspace)
+        si.setStatePropagator(self._propagate)
+        si.setStateValidityChecker(lambda s: s[0] == s[0])  # NaN sentinel = rejected transition
+        si.setPropagationStepSize(1.0)
+        si.setMinMaxControlDuration(self.config.min_control_steps, self.config.max_control_steps)
+        si.setup()
+        pdef = ob.ProblemDefinition(si)
+        st = si.allocState()
+        self._write(st, start)
+        pdef.addStartState(st)
+        self._goal = _RopeGoal(si, self, start)  # Python object behind a C++ pointer: keep it alive
+        pdef.setGoal(self._goal)
+        planner = PLANNERS[self.config.planner](si, self.config, space, self.goal_dims)
+        planner.setProblemDefinition(pdef)
+        planner.setup()
+        return si, pdef, planner
+
+    def _propagate(self, start: ob.State, control: oc.Control, duration: float, result: ob.State) -> None:
+        x = self._read(start)
+        u = np.array([control[i] for i in range(self.task.action_dim)])
+        nxt, used = self.extender.extend(x, u)
+        if nxt is None:
+            result[0] = float("nan")
+            return
+        self._write(result, nxt)
+        for i, v in enumerate(used.tolist()):
+            control[i] = v
+
+    # ---- planning ------------------------------------------------------------------------
+    def plan(self, start: np.ndarray, time_limit: float, seed: int = 0) -> PlanResult:
+        """Plan from `start` [S] for at most `time_limit` s."""
+        t0 = time.perf_counter()
+        _seed_ompl(seed)
+        self.extender.reset()
+        si, pdef, planner = self._build(np.asarray(start, dtype=float))
+        deadline = t0 + max(0.0, time_limit)
+        extender = self.extender
+        stop = ob.PlannerTerminationCondition(lambda: extender.not_progressing or time.perf_counter() > deadline)
+        planner.solve(stop)
+        if extender.not_progressing:
+            status = "not_progressing"
+        elif pdef.hasExactSolution():
+            status = "exact"
+        elif pdef.hasApproximateSolution():
+            status = "approximate"
+        else:
+            status = "no_solution"
+        actions = np.zeros((0, self.task.action_dim))
+        if status in ("exact", "approximate"):
+            actions = self._path_actions(pdef.getSolutionPath())
+        data = ob.PlannerData(si)
+        planner.getPlannerData(data)
+        edges = self._tree_edges(data)
+        planned = rollout(self.dynamics, start, actions, self.obstacles)
+        return PlanResult(status=status, actions=actions, planned_states=planned,
+                          predicted_distance=float(self.task.goal_distance(planned[-1], self.goal)),
+                          planning_time=time.perf_counter() - t0, tree_size=int(data.numVertices()),
+                          tree_edges=edges, stats=extender.stats.to_dict())
+
+    def _path_actions(self, path: oc.PathControl) -> np.ndarray:
+        A = self.task.action_dim
+        controls = path.getControls()
+        durations = path.getControlDurations()
+        out = []
+        for c, d in zip(controls, durations):
+            out.extend([[c[i] for i in range(A)]] * max(1, int(round(d))))
+        return np.asarray(out, dtype=float).reshape(-1, A)
+
+    def _tree_edges(self, data: ob.PlannerData) -> np.ndarray:
+        """A sample [E, 2, 3] of the tree's edges as goal-point segments (m)."""
+        n = data.numVertices()
+        pts = np.stack([self.task.goal_point(self._read(data.getVertex(i).getState())) for i in range(n)]) \
+            if n else np.zeros((0, 3))
+        pairs = [(i, j) for i in range(n) for j in data.getEdges(i)]
+        return sample_tree_edges(pts, pairs, self.config.tree_edges_kept, self.rng)
+
+
+class _RopeGoal(ob.GoalSampleableRegion):
+    """The task's goal point within the goal tolerance of the target. Goal samples: the attempt's
+    start state translated so that its goal point sits on the target (planar tasks: in x, y only)."""
+
+    def __init__(self, si: oc.SpaceInformation, planner: OmplPlanner, start: np.ndarray):
+        super().__init__(si)
+        self.planner = planner
+        self.setThreshold(planner.task.goal_tolerance)
+        task = planner.task
+        shift = planner.goal - task.goal_point(start)
+        if task.goal_planar:
+            shift[2] = 0.0
+        self.sample = start + np.tile(shift, task.n_grippers + task.n_points)
+
+    def distanceGoal(self, state: ob.State) -> float:
+        p = self.planner
+        return float(p.task.goal_distance(p._read(state), p.goal))
+
+    def sampleGoal(self, state: ob.State) -> None:
+        self.planner._write(state, self.sample)
+
+    def maxSampleCount(self) -> int:
+        return 1
