@@ -7,8 +7,9 @@ item (the item carries its own seed), never on which worker ran it or when.
 Backends:
 - ``local``: a ``concurrent.futures.ProcessPoolExecutor`` with the ``spawn`` start method (safe with
   MuJoCo, torch and OMPL threads); ``workers=1`` runs in this process, with no pool at all.
-- ``ray``: tasks on a Ray cluster, ``ray.init(address=address)`` (``None`` starts a private local
-  one). Ray is an optional extra: ``pip install rope_planning[ray]``. At most ``workers`` tasks are
+- ``ray``: tasks on a Ray cluster, ``ray.init(address=address)`` (``None``: Ray's rule, i.e.
+  ``RAY_ADDRESS``, else a cluster started on this machine, else a new local one). Ray is an
+  optional extra: ``pip install rope_planning[ray]``. At most ``workers`` tasks are
   in flight at once (``workers=0``: as many as the cluster has CPUs).
 
 `fn` must be a module-level function of an importable module (it is pickled by reference), and
@@ -141,6 +142,6 @@ def add_backend_arguments(parser: argparse.ArgumentParser, default_workers: int 
     parser.add_argument(
         "--address",
         default=None,
-        help="Ray cluster address (HOST:PORT, or 'auto'); without it --backend ray starts "
-        "a private local cluster",
+        help="Ray cluster address (HOST:PORT, or 'auto'); without it, RAY_ADDRESS, a cluster "
+        "running on this machine, or a new local one",
     )

@@ -3,7 +3,7 @@
     python scripts/bench_benchmark.py [--suite data/suites/dragging] [--methods 4] [--ray]
 
 1. `noop` trials (return at once) over the whole suite x N methods, with 1 worker (in-process),
-   2 local worker processes, and (--ray) a private local Ray cluster: wall time per trial is the
+   2 local worker processes, and (--ray) a new private local Ray instance: wall time per trial is the
    overhead (pool start-up included), to set against a trial's budget (180 s in the reference).
 2. The durable append alone (json + write + flush + fsync per line).
 3. `synthetic` trials that sleep 0.5 s, on 2 workers: parallel efficiency = ideal / measured wall.
@@ -28,8 +28,9 @@ METHODS = ("classifier+recovery", "classifier", "classifier+random-recovery", "n
 def _noop_run(suite, methods, workers: int, backend: str, root: Path, n_scenes: int) -> tuple[int, float]:
     out = Path(tempfile.mkdtemp(dir=root))
     t0 = time.perf_counter()
+    address = "local" if backend == "ray" else None  # a new private Ray instance, never someone else's
     s = run_benchmark(suite, methods, out, noop_trial, "noop", budget_s=0.0, workers=workers, backend=backend,
-                      max_scenes=n_scenes, progress=False)
+                      address=address, max_scenes=n_scenes, progress=False)
     return s.finished, time.perf_counter() - t0
 
 
