@@ -3,7 +3,8 @@
     python scripts/bench_sim.py [--actions 200] [--trajectories 40] [--steps 10]
 
 Prints, per task: actions/s through `RopeEnv.step()` and through a bare `mujoco.mj_step` loop on the
-same model (same number of physics steps per action; ratio target >= 0.9), and dataset collection
+same model replaying the same gripper motion (mocap update + mj_step only; ratio target >= 0.9), and
+dataset collection
 throughput (trajectories/s) with 1 and 2 worker processes. Figures go in docs/performance.md.
 """
 
@@ -23,7 +24,7 @@ from rope_planning.sim import RopeEnv, sample_valid_action
 from rope_planning.tasks import make_task
 
 
-def step_rate(task_name: str, n_actions: int) -> dict:
+def step_rate(task_name: str, n_actions: int, rounds: int = 5) -> dict:
     task = make_task(task_name)
     scene = generate_scene(task, "cluttered", seed=1)
     env = RopeEnv(task, scene)
@@ -34,18 +35,29 @@ def step_rate(task_name: str, n_actions: int) -> dict:
     for _ in range(n_actions):  # actions drawn up front: we time the simulator, not the sampler
         a = sample_valid_action(task, state, rng, world, a, repeat_prob=0.8)
         actions.append(a)
-    t0 = time.perf_counter()
-    for a in actions:
-        env.step(a)
-    t_env = time.perf_counter() - t0
-    env.reset()
     m, d = env.model, env.data
-    substeps = int(round(task.options["action_duration"] / m.opt.timestep))
-    t0 = time.perf_counter()
-    for _ in range(n_actions):
-        for _ in range(substeps):
-            mujoco.mj_step(m, d)
-    t_bare = time.perf_counter() - t0
+    substeps = round(task.options["action_duration"] / m.opt.timestep)
+    state = scene.start
+    paths = []
+    for a in actions:
+        start, target = task.grippers(state), task.gripper_targets(state, a)
+        paths.append(start[None] + (np.arange(1, substeps + 1) / substeps)[:, None, None] * (target - start)[None])
+        state = task.pack(target, task.rope_points(state))
+    t_env = t_bare = float("inf")
+    for _ in range(rounds):  # interleaved rounds, best of each: the machine is shared and noisy
+        env.reset()
+        t0 = time.perf_counter()
+        for a in actions:
+            env.step(a)
+        t_env = min(t_env, time.perf_counter() - t0)
+        state, _ = env.reset()
+        t0 = time.perf_counter()
+        mocap = d.mocap_pos
+        for path in paths:  # the same gripper motion with nothing but the mocap update around mj_step
+            for p in path:
+                mocap[:] = p
+                mujoco.mj_step(m, d)
+        t_bare = min(t_bare, time.perf_counter() - t0)
     return {"task": task_name, "timestep_s": m.opt.timestep, "substeps_per_action": substeps,
             "env_actions_per_s": n_actions / t_env, "bare_actions_per_s": n_actions / t_bare,
             "bare_steps_per_s": n_actions * substeps / t_bare, "ratio": t_bare / t_env}
