@@ -1,4 +1,5 @@
-"""The Ray backend on a real local head (127.0.0.1): same trials, same records as the local backend.
+"""The Ray backend on a real local head (127.0.0.1): the same records as the local backend, for
+the benchmark and for `rope-planning collect`. One head serves both tests (it takes ~5 s to start).
 
 The head runs under `ray start --block` in its own session; SIGTERM to that process stops exactly
 this cluster (`ray stop` would stop every Ray cluster of the machine's user). Token authentication
@@ -16,11 +17,14 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from rope_planning.benchmark.runner import run_benchmark
 from rope_planning.benchmark.suites import load_suite, make_suite
 from rope_planning.benchmark.trial_functions import synthetic_trial
+from rope_planning.data import load_dataset
+from rope_planning.cli.main import main
 
 pytest.importorskip("ray", reason="Ray is an optional extra: pip install 'rope_planning[ray]'")
 
@@ -33,7 +37,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def ray_head():
     port = _free_port()
     temp = tempfile.mkdtemp(prefix="rpray_", dir="/tmp")  # short: Ray's socket paths must fit 107 chars
@@ -86,3 +90,17 @@ def test_benchmark_on_a_local_ray_head(ray_head, tmp_path):
 
     assert stable(ray_entries) == stable(local_entries)
     assert all(e["worker"].split(":")[1] != str(os.getpid()) for e in ray_entries)
+
+
+def test_collect_on_a_local_ray_head(ray_head, tmp_path):
+    address, env = ray_head
+    args = ["collect", "--task", "dragging", "--scenes", "cluttered", "--trajectories", "4", "--steps", "3",
+            "--chunk-size", "2", "--seed", "11"]
+    cmd = [sys.executable, "-m", "rope_planning.cli.main", *args, "--workers", "0", "--backend", "ray",
+           "--address", address, "--out", str(tmp_path / "ray")]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert main([*args, "--workers", "1", "--out", str(tmp_path / "local")]) == 0
+    on_ray, local = load_dataset(tmp_path / "ray"), load_dataset(tmp_path / "local")
+    assert on_ray.dataset_id == local.dataset_id
+    np.testing.assert_array_equal(on_ray.states, local.states)
