@@ -2,8 +2,8 @@
 
 Baselines, on the same labelled held-out transitions:
 - `ensemble_disagreement`: reliable when the dynamics' disagreement (m^2) is below a threshold;
-- `nearest_neighbour`: reliable when the (state, action) input, in the dynamics' normalised
-  local frame, is close to the dynamics' training data (scipy cKDTree);
+- `nearest_neighbour`: reliable when the (state, action) input, in the task's local frame, is
+  close to the dynamics' training data (scipy cKDTree, coordinates scaled by their spread);
 - `collision_check`: reliable when no predicted rope point is within the rope radius of an obstacle.
 Thresholds of the first two are chosen to maximise balanced accuracy on the evaluation data
 itself, which flatters them; their AUROC does not depend on a threshold.
@@ -22,7 +22,7 @@ from rope_planning.geometry.sdf import scene_sdf
 from rope_planning.models.classifier import LearnedClassifier
 from rope_planning.models.classifier_training import encode
 from rope_planning.models.dynamics_evaluation import held_out, transitions
-from rope_planning.models.features import points
+from rope_planning.models.features import points, to_local
 from rope_planning.models.metrics import auroc, binary_metrics, classification_report
 from rope_planning.models.reliability_labels import LabeledTransitions, label_transitions
 from rope_planning.models.trajectories import TrajectorySet
@@ -44,21 +44,20 @@ def best_threshold_report(labels: np.ndarray, scores: np.ndarray) -> dict[str, f
     return out
 
 
-def dynamics_inputs(dynamics: Any, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """(state, action) in the dynamics model's normalised local frame, [N, S + A]."""
-    local, _ = dynamics.frame.to_local(np.asarray(states, dtype=np.float32))
-    x = np.concatenate([local, actions], axis=1)
-    norm = dynamics.net.in_norm
-    d = x.shape[1]
-    return (x - norm.mean[:d].numpy()) / norm.std[:d].numpy()
+def local_inputs(task: Any, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """(state in the task's local frame, action), [N, S + A]."""
+    local, _ = to_local(task, np.asarray(states, dtype=np.float32))
+    return np.concatenate([local, actions], axis=1)
 
 
-def nearest_neighbour_scores(dynamics: Any, free: TrajectorySet, lt: LabeledTransitions, seed: int = 0) -> np.ndarray:
-    """Minus the distance to the nearest training input of the dynamics (higher = more familiar)."""
+def nearest_neighbour_scores(free: TrajectorySet, lt: LabeledTransitions, seed: int = 0) -> np.ndarray:
+    """Minus the distance to the nearest (state, action) of the dynamics' training data, each
+    coordinate scaled by its standard deviation there (higher = more familiar)."""
     s, a, _, _ = transitions(free)
     idx = np.random.default_rng(seed).permutation(len(s))[:KDTREE_SAMPLES]
-    tree = cKDTree(dynamics_inputs(dynamics, s[idx], a[idx]))
-    dist, _ = tree.query(dynamics_inputs(dynamics, lt.states, lt.actions))
+    ref = local_inputs(free.task, s[idx], a[idx])
+    scale = np.maximum(ref.std(0), 1e-4)
+    dist, _ = cKDTree(ref / scale).query(local_inputs(free.task, lt.states, lt.actions) / scale)
     return -dist
 
 
@@ -107,7 +106,7 @@ def evaluate_classifier(clf: LearnedClassifier, dynamics: Any, data: TrajectoryS
     }
     if free is not None:
         out["baselines"]["nearest_neighbour"] = best_threshold_report(
-            labels, nearest_neighbour_scores(dynamics, free, lt))
+            labels, nearest_neighbour_scores(free, lt))
     out["seconds_per_query_batch1"] = query_cost(clf, lt, 1, 300)
     out["seconds_per_query_batch256"] = query_cost(clf, lt, 256, 10)
     return out

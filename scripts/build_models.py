@@ -1,0 +1,119 @@
+"""Collect the datasets, train and evaluate the networks of one task, and ship small checkpoints.
+
+    python scripts/build_models.py --task dragging            # defaults sized for a 2-core laptop
+    python scripts/build_models.py --task dual --free 200 --cluttered 100 --epochs 10   # a quick run
+
+Every step is a `rope-planning` command, printed before it runs, so the run can be repeated by
+hand. Datasets and full run directories go to `--work` (default runs/models/<task>); the chosen
+runs are copied to data/models/<task>/ (dynamics, full_dynamics, classifier, recovery) with
+`figures.json`: dataset sizes, wall-clock time of every step and every evaluation figure.
+Collection resumes, so an interrupted build can be restarted with the same command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+RUN_FILES = ("model.safetensors", "config.yaml", "metrics.jsonl")
+BATCH1_LIMIT_S = 1e-3  # the planner's per-query budget for the classifier
+
+
+def rope_planning(*args: str) -> float:
+    """Run one CLI command (printed first); returns its wall-clock seconds."""
+    cmd = ["rope-planning", *args]
+    print("$ " + " ".join(cmd), flush=True)
+    started = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "rope_planning.cli.main", *args], check=True, cwd=REPO)
+    return round(time.perf_counter() - started, 1)
+
+
+def choose_classifier(figures: dict[str, dict]) -> str:
+    """The encoder to ship: best AUROC among those under the batch-1 budget, else the fastest."""
+    fast = [k for k, f in figures.items() if f["seconds_per_query_batch1"] < BATCH1_LIMIT_S]
+    if fast:
+        return max(fast, key=lambda k: figures[k]["classifier"]["auroc"])
+    return min(figures, key=lambda k: figures[k]["seconds_per_query_batch1"])
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--task", required=True, choices=["dragging", "dual"])
+    p.add_argument("--free", type=int, default=1000, help="unconstrained trajectories (reference: about 1,000)")
+    p.add_argument("--free-steps", type=int, default=10)
+    p.add_argument("--cluttered", type=int, default=600, help="constrained trajectories (reference: about 1,000)")
+    p.add_argument("--cluttered-steps", type=int, default=20)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--epochs", type=int, help="cap on training epochs of every network (default: the presets')")
+    p.add_argument("--minutes", type=float, default=2.0, help="wall-clock cap per network's training (minutes)")
+    p.add_argument("--skip-grid", action="store_true", help="do not train the occupancy-grid CNN classifier")
+    p.add_argument("--work", type=Path, help="datasets and runs (default runs/models/<task>)")
+    p.add_argument("--out", type=Path, help="shipped models (default data/models/<task>)")
+    args = p.parse_args()
+
+    work = (args.work or REPO / "runs" / "models" / args.task).resolve()
+    out = (args.out or REPO / "data" / "models" / args.task).resolve()
+    runs, evals = work / "runs", work / "eval"
+    evals.mkdir(parents=True, exist_ok=True)
+    free, clut = str(work / "free"), str(work / "cluttered")
+    caps = [f"train.max_minutes={args.minutes}"] + ([f"train.max_epochs={args.epochs}"] if args.epochs else [])
+    seconds: dict[str, float] = {}
+    common = ["--task", args.task, "--workers", str(args.workers)]
+    seconds["collect_free"] = rope_planning("collect", *common, "--scenes", "free", "--trajectories", str(args.free),
+                                            "--steps", str(args.free_steps), "--seed", str(args.seed), "--out", free)
+    seconds["collect_cluttered"] = rope_planning(
+        "collect", *common, "--scenes", "cluttered", "--trajectories", str(args.cluttered),
+        "--steps", str(args.cluttered_steps), "--seed", str(args.seed + 1), "--out", clut)
+
+    def train(model: str, name: str, data: str, *extra: str) -> None:
+        seconds[f"train_{name}"] = rope_planning("train", model, "--data", data, "--out", str(runs / name),
+                                                 "--quiet", *extra, *caps)
+
+    def evaluate(model: str, name: str, data: str, *extra: str) -> dict:
+        path = evals / f"{name}.json"
+        seconds[f"evaluate_{name}"] = rope_planning("evaluate", model, str(runs / name), "--data", data,
+                                                    "--json", str(path), *extra)
+        return json.loads(path.read_text())
+
+    figures: dict[str, dict] = {}
+    train("dynamics", "dynamics", free)
+    figures["dynamics"] = evaluate("dynamics", "dynamics", free, "--constrained", clut)
+    train("dynamics", "full_dynamics", clut, "--config", "full_dynamics")
+    figures["full_dynamics"] = evaluate("dynamics", "full_dynamics", clut)
+    encoders = {"classifier": "classifier"} if args.skip_grid else {"classifier": "classifier",
+                                                                     "classifier_grid": "classifier_grid"}
+    clf_figures = {}
+    for name, preset in encoders.items():
+        train("classifier", name, clut, "--dynamics", str(runs / "dynamics"), "--config", preset)
+        clf_figures[name] = evaluate("classifier", name, clut, "--free-data", free)
+    chosen = choose_classifier(clf_figures)
+    figures.update(clf_figures)
+    train("recovery", "recovery", clut, "--dynamics", str(runs / "dynamics"), "--classifier", str(runs / chosen))
+    figures["recovery"] = evaluate("recovery", "recovery", clut)
+
+    ship = {"dynamics": "dynamics", "full_dynamics": "full_dynamics", "classifier": chosen, "recovery": "recovery"}
+    for target, source in ship.items():
+        dest = out / target
+        dest.mkdir(parents=True, exist_ok=True)
+        for f in RUN_FILES:
+            shutil.copy2(runs / source / f, dest / f)
+    size_mb = sum(f.stat().st_size for f in out.rglob("model.safetensors")) / 1e6
+    summary = {"task": args.task, "datasets": {"free": [args.free, args.free_steps],
+                                               "cluttered": [args.cluttered, args.cluttered_steps]},
+               "chosen_classifier": chosen, "checkpoint_mb": round(size_mb, 2), "seconds": seconds,
+               "figures": figures}
+    (out / "figures.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
+    print(json.dumps({k: v for k, v in summary.items() if k != "figures"}, indent=1))
+    print(f"shipped {', '.join(ship)} ({size_mb:.2f} MB) to {out}; figures in {out / 'figures.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,122 @@
+"""Dynamics models on a tiny simulated dragging dataset: variants, frames, batching, evaluation."""
+
+import numpy as np
+import pytest
+import torch
+
+from rope_planning.geometry import Obstacle
+from rope_planning.models.config import ConfigError, load_config
+from rope_planning.models.dynamics import DynamicsNet, LearnedDynamics
+from rope_planning.models.dynamics_evaluation import evaluate_dynamics
+from rope_planning.models.dynamics_training import train_dynamics
+from rope_planning.models.interfaces import DynamicsModel
+from rope_planning.models.networks import EnsembleMLP
+from rope_planning.models.trajectories import simulate_trajectories
+from rope_planning.tasks import make_task
+
+TINY = ["hidden=[32,32]", "train.max_epochs=3", "train.batch_size=16"]
+
+
+@pytest.fixture(scope="module")
+def free():
+    torch.set_num_threads(1)
+    return simulate_trajectories(make_task("dragging"), "free", 12, 5, seed=3)
+
+
+@pytest.fixture(scope="module")
+def cluttered():
+    return simulate_trajectories(make_task("dragging"), "cluttered", 6, 5, seed=4)
+
+
+@pytest.fixture(scope="module")
+def ensemble(free):
+    model, _ = train_dynamics(free, load_config("dynamics", overrides=TINY + ["ensemble_size=3"]), progress=False)
+    return model
+
+
+def test_simulated_dataset_is_seeded(free):
+    again = simulate_trajectories(make_task("dragging"), "free", 12, 5, seed=3)
+    assert np.array_equal(free.states, again.states) and free.dataset_id == again.dataset_id
+    assert free.states.shape == (12, 6, 33) and free.actions.shape == (12, 5, 2)
+
+
+def test_ensemble_predicts_shapes_and_disagreement(ensemble, free):
+    assert isinstance(ensemble, DynamicsModel)
+    s, a = free.states[:, 0], free.actions[:, 0]
+    mean, dis = ensemble.predict_with_uncertainty(s, a)
+    assert mean.shape == s.shape and dis.shape == (len(s),)
+    assert np.isfinite(mean).all() and (dis > 0).all()
+    assert mean.dtype == np.float32
+    with pytest.raises(ValueError):
+        ensemble.predict(s[:, :10], a)
+
+
+def test_prediction_is_translation_invariant(ensemble, free):
+    s, a = free.states[:4, 0].astype(np.float64), free.actions[:4, 0]
+    shift = np.tile([0.3, -0.2, 0.0], 11)
+    np.testing.assert_allclose(ensemble.predict(s + shift, a), ensemble.predict(s, a) + shift, atol=1e-5)
+
+
+def test_batched_ensemble_equals_members_one_by_one():
+    torch.manual_seed(0)
+    mlp = EnsembleMLP(5, 3, [8, 8], members=4, seed=1)
+    x = torch.randn(4, 7, 5)
+    out = mlp(x)
+    for k in range(4):
+        h = x[k]
+        for i, (w, b) in enumerate(zip(mlp.weights, mlp.biases)):
+            h = h @ w[k] + b[k]
+            h = torch.relu(h) if i < 2 else h
+        torch.testing.assert_close(out[k], h)
+    assert not torch.equal(out[0], out[1])  # members are initialised differently
+
+
+@pytest.mark.parametrize("variant", ["deterministic", "gaussian", "dropout"])
+def test_variants_train_and_report_uncertainty(free, variant):
+    overrides = TINY + [f"variant={variant}", "train.horizon=2"] + (["dropout=0.2"] if variant == "dropout" else [])
+    model, result = train_dynamics(free, load_config("dynamics", overrides=overrides), progress=False)
+    assert np.isfinite(result.best_val_loss)
+    mean, var, dis = model.predict_distribution(free.states[:, 0], free.actions[:, 0])
+    if variant == "deterministic":
+        assert (dis == 0).all() and (var == 0).all()
+    elif variant == "gaussian":
+        assert (var > 0).all() and (dis == 0).all()
+    else:
+        assert (dis > 0).all()
+
+
+def test_residual_net_with_zero_output_predicts_no_motion():
+    cfg = load_config("dynamics", "dynamics_deterministic")
+    net = DynamicsNet(4, 2, cfg)
+    for w in list(net.mlp.weights) + list(net.mlp.biases):
+        torch.nn.init.zeros_(w)
+    x = torch.randn(1, 3, 4)
+    torch.testing.assert_close(net(x, torch.randn(3, 2))[0], x)
+
+
+def test_full_dynamics_uses_obstacles(cluttered):
+    model, _ = train_dynamics(cluttered, load_config("dynamics", "full_dynamics", TINY), progress=False)
+    s, a = cluttered.states[:1, 0], cluttered.actions[:1, 0]
+    near = s[0, 3 * 6:3 * 6 + 3] + [0.0, 0.05, 0.0]  # a box next to rope point 5
+    obstacles = [Obstacle("box", near, [0.02, 0.02, 0.05])]
+    assert not np.allclose(model.predict(s, a, obstacles), model.predict(s, a, []))
+
+
+def test_evaluation_reports_all_figures(ensemble, free, cluttered):
+    ensemble.meta = {"extra": {"val_trajectories": [0, 1, 2]}}
+    figs = evaluate_dynamics(ensemble, free, cluttered, horizon=3)
+    assert figs["held_out_split"] and figs["trajectories"] == 3
+    for key in ("error_1step_m", "error_multistep_m", "nll", "within_1sigma", "within_2sigma", "ood_auroc"):
+        assert np.isfinite(figs[key]), key
+    assert 0.0 <= figs["within_1sigma"] <= figs["within_2sigma"] <= 1.0
+
+
+def test_config_refuses_unknown_keys_and_values():
+    with pytest.raises(ConfigError, match="unknown dynamics config key"):
+        load_config("dynamics", overrides=["widht=3"])
+    with pytest.raises(ConfigError, match="variant"):
+        load_config("dynamics", overrides=["variant=bayes"])
+    with pytest.raises(ConfigError, match="unknown config preset"):
+        load_config("dynamics", "no_such_preset")
+    assert load_config("dynamics", overrides=["train.horizon=7"]).train.horizon == 7
+    assert isinstance(LearnedDynamics(make_task("dual"), load_config("dynamics")).net, DynamicsNet)
