@@ -45,9 +45,9 @@ def imap_unordered(
 ) -> Iterator[tuple[Item, Result]]:
     """Yield ``(item, fn(item))`` for every item, in the order they finish.
 
-    An exception raised by `fn` propagates out of the iterator (after the work still queued is
-    cancelled); callers that want to survive one bad item catch inside `fn`. Closing the iterator
-    early (break, KeyboardInterrupt) cancels what has not started.
+    An exception raised by `fn` propagates out of the iterator; callers that want to survive one
+    bad item catch inside `fn`. An exception, closing the iterator early (break) or Ctrl-C stops
+    the rest: queued work is cancelled and local workers busy with an item are terminated.
     """
     if backend == "local":
         if workers < 1:
@@ -65,18 +65,35 @@ def _local(fn: Callable[[Item], Result], items: list[Item], workers: int) -> Ite
         for item in items:
             yield item, fn(item)
         return
-    pool = ProcessPoolExecutor(
-        max_workers=min(workers, len(items)), mp_context=multiprocessing.get_context("spawn")
-    )
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=multiprocessing.get_context("spawn"))
+    finished = False
     try:
         pending: dict[Future, Any] = {pool.submit(fn, item): item for item in items}
         while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            # A timeout keeps the main thread responsive to Ctrl-C while workers are busy.
+            done, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
             for future in done:
                 item = pending.pop(future)
                 yield item, future.result()
+        finished = True
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        if finished:
+            pool.shutdown(wait=True)
+        else:  # interrupted or failed: stop the trials in flight instead of waiting for them
+            _terminate_workers(pool)
+
+
+def _terminate_workers(pool: ProcessPoolExecutor) -> None:
+    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
+    if terminate is not None:
+        terminate()
+        return
+    processes = list((pool._processes or {}).values())  # no public API before 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join(timeout=5)
 
 
 def _import_ray() -> Any:

@@ -20,9 +20,10 @@ def test_local_backend_returns_every_item_once(workers):
     assert got == {i: math.sqrt(i) for i in range(6)}
 
 
-def test_local_backend_propagates_errors():
+@pytest.mark.parametrize("workers", [1, 2])
+def test_local_backend_propagates_errors(workers):
     with pytest.raises(ValueError, match="three"):
-        list(imap_unordered(_fails_on_three, range(5), workers=1))
+        list(imap_unordered(_fails_on_three, range(5), workers=workers))
 
 
 def test_refusals_are_one_line_errors(monkeypatch):

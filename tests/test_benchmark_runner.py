@@ -123,3 +123,24 @@ def test_resume_after_sigkill_loses_and_repeats_nothing(suite_dir, tmp_path):
     assert trials.read_text().splitlines()[: len(before)] == before  # finished trials kept as they were
     sessions = json.loads((out / "run.json").read_text())["sessions"]
     assert [s["to_run"] for s in sessions] == [12, 12 - len(before)]
+
+
+def test_ctrl_c_stops_without_waiting_for_trials_in_flight(suite_dir, tmp_path):
+    out = tmp_path / "run"
+    argv = ["benchmark", "--task", "dragging", "--suite", str(suite_dir), "--methods", ",".join(METHODS),
+            "--trial", "synthetic", "--budget", "30", "--workers", "2", "--out", str(out), "--quiet"]
+    proc = subprocess.Popen([sys.executable, "-m", "rope_planning.cli.main", *argv], start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 30
+    while not (out / "run.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)  # the workers are asleep in their 30 s trials
+    t0 = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=20)
+    assert proc.returncode == 130 and "interrupted" in err
+    assert time.monotonic() - t0 < 10  # did not wait for the trials in flight
+    assert not (out / "trials.jsonl").exists() or (out / "trials.jsonl").read_text() == ""
+    session = json.loads((out / "run.json").read_text())["sessions"][0]
+    assert session["new_trials"] == 0 and "finished" in session  # the manifest still records the session
