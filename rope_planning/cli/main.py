@@ -19,6 +19,8 @@ COMMAND_MODULES = (
     "rope_planning.cli.view_cmd",
     "rope_planning.cli.train_cmd",
     "rope_planning.cli.evaluate_cmd",
+    "rope_planning.cli.plan_cmd",
+    "rope_planning.cli.demo_cmd",
     "rope_planning.cli.benchmark_cmd",
     "rope_planning.cli.report_cmd",
 )

@@ -35,6 +35,9 @@ class ClearanceMap:
         self.lo = lo - resolution
         self.shape = np.maximum(1, np.ceil((hi - lo) / resolution).astype(int) + 3)
         self.resolution = resolution
+        self._targets_map = self._affine_targets()
+        self._targets_flat = None if self._targets_map is None else self._targets_map.reshape(task.action_dim, -1)
+        self._zero_action = np.zeros(task.action_dim)
         self.primitives = all_primitives(self.obstacles)
         if len(self.primitives) > 62:
             raise ValueError(f"ClearanceMap supports up to 62 obstacle primitives, got {len(self.primitives)}")
@@ -70,11 +73,44 @@ class ClearanceMap:
                     blocked[hit] |= primitive_sdf(points[hit], self.primitives[j]) < self.radius
         return blocked
 
+    def _affine_targets(self) -> np.ndarray | None:
+        """[A, G, 3] matrix M with gripper_targets(s, a) = gripper_targets(s, 0) + clip(a) @ M, when the task's
+        targets are affine in the clipped action (checked on random states and actions), else None."""
+        task = self.task
+        rng = np.random.default_rng(0)
+        lo, hi = task.workspace
+        base_state = np.zeros(task.state_dim)
+        base = task.gripper_targets(base_state, np.zeros(task.action_dim))
+        scale = 0.5 * float(np.max(task.action_high))
+        m = np.stack([(task.gripper_targets(base_state, scale * e) - base) / scale for e in np.eye(task.action_dim)])
+        for _ in range(8):
+            s = np.concatenate([rng.uniform(lo, hi, (task.n_grippers, 3)).ravel(),
+                                rng.normal(size=3 * task.n_points)])
+            a = task.clip_action(rng.uniform(task.action_low, task.action_high))
+            expect = task.gripper_targets(s, np.zeros(task.action_dim)) + np.tensordot(a, m, axes=1)
+            if not np.allclose(task.gripper_targets(s, a), expect, atol=1e-9):
+                return None
+        return m
+
+    def gripper_targets(self, state: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Gripper positions [K, G, 3] after clipped actions [K, A] from `state` [S]."""
+        if self._targets_map is None:
+            return np.stack([self.task.gripper_targets(state, a) for a in actions])
+        base = self.task.gripper_targets(state, self._zero_action)
+        return base[None] + (actions @ self._targets_flat).reshape(len(actions), *base.shape)
+
+    def constraints_ok(self, targets: np.ndarray) -> np.ndarray:
+        """[K, G, 3] -> [K] the task's constraints; vectorised when the task keeps the base workspace rule."""
+        if type(self.task).constraints_ok is Task.constraints_ok:
+            lo, hi = self.task.workspace
+            return np.all((targets >= lo - 1e-9) & (targets <= hi + 1e-9), axis=(1, 2))
+        return np.array([self.task.constraints_ok(t) for t in targets], dtype=bool)
+
     def actions_valid(self, state: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """Validity [K] of actions [K, A] from `state` [S] (constraints at the target, swept path clear)."""
+        """Validity [K] of clipped actions [K, A] from `state` [S] (constraints at the target, swept path clear)."""
         start = self.task.grippers(state)  # [G, 3]
-        targets = np.stack([self.task.gripper_targets(state, a) for a in actions])  # [K, G, 3]
-        ok = np.array([self.task.constraints_ok(t) for t in targets], dtype=bool)
+        targets = self.gripper_targets(state, actions)  # [K, G, 3]
+        ok = self.constraints_ok(targets)
         if not self.primitives or not ok.any():
             return ok
         keep = np.flatnonzero(ok)

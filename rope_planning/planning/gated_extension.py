@@ -3,7 +3,8 @@
 The OMPL propagator hands over the control it sampled; `GatedExtender.extend` adds k - 1 more random
 controls, drops those whose gripper motion is invalid (constraints, obstacles), predicts the next
 state of the rest in one batched dynamics call, asks the gate which transitions to trust, and returns
-the first accepted one (OMPL's own control first, so k = 1 is the plain gated RRT). An extension in
+the first accepted one (OMPL's own control first, so k = 1 is the plain gated RRT). Predicted gripper
+positions are replaced by the grippers' exact targets (position control). An extension in
 which every valid candidate was rejected by the gate counts towards "not progressing".
 """
 
@@ -64,6 +65,8 @@ class GatedExtender:
 
     def candidate_actions(self, action: np.ndarray) -> np.ndarray:
         """[A] -> [k, A]: the given action then k - 1 uniform ones, all projected onto the admissible set."""
+        if self.candidates == 1:
+            return self.task.clip_action(np.asarray(action, dtype=float)[None])
         extra = self.rng.uniform(self.task.action_low, self.task.action_high,
                                  (self.candidates - 1, self.task.action_dim))
         return self.task.clip_action(np.concatenate([np.asarray(action, dtype=float)[None], extra]))
@@ -71,8 +74,22 @@ class GatedExtender:
     def predict(self, states: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         if self.gate.needs_uncertainty:
             mean, disagreement = self.dynamics.predict_with_uncertainty(states, actions, self.obstacles)
-            return np.asarray(mean, dtype=float), np.asarray(disagreement, dtype=float)
-        return np.asarray(self.dynamics.predict(states, actions, self.obstacles), dtype=float), None
+            return np.array(mean, dtype=float), np.asarray(disagreement, dtype=float)
+        return np.array(self.dynamics.predict(states, actions, self.obstacles), dtype=float), None
+
+    def exact_grippers(self, state: np.ndarray, actions: np.ndarray, predicted: np.ndarray) -> np.ndarray:
+        """Grippers are position-controlled: they end exactly at their targets, whatever the model says."""
+        predicted[:, : 3 * self.task.n_grippers] = self.clearance.gripper_targets(state, actions).reshape(
+            len(actions), -1)
+        return predicted
+
+    def rollout(self, start: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Predicted states [K + 1, S] of clipped actions [K, A] from `start` [S], as the tree predicts them."""
+        states = [np.asarray(start, dtype=float)]
+        for a in actions:
+            pred, _ = self.predict(states[-1][None], a[None])
+            states.append(self.exact_grippers(states[-1], a[None], pred)[0])
+        return np.stack(states)
 
     def extend(self, state: np.ndarray, action: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
         """-> (next state [S] or None when the extension failed, the action [A] that produced it)."""
@@ -87,6 +104,7 @@ class GatedExtender:
         states = np.broadcast_to(state, (len(cands), state.shape[0]))
         st.candidates += len(cands)
         pred, disagreement = self.predict(np.ascontiguousarray(states), cands)
+        pred = self.exact_grippers(state, cands, pred)
         sane = np.all(np.isfinite(pred) & (pred >= self.state_low) & (pred <= self.state_high), axis=1)
         if not sane.any():
             st.invalid += 1

@@ -9,6 +9,7 @@ the time limit, on an exact solution, or when the extender reports "not progress
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -23,7 +24,7 @@ from rope_planning.models.interfaces import DynamicsModel  # noqa: E402
 from rope_planning.planning.clearance_map import ClearanceMap  # noqa: E402
 from rope_planning.planning.config import PlannerConfig  # noqa: E402
 from rope_planning.planning.gated_extension import GatedExtender  # noqa: E402
-from rope_planning.planning.plan_result import PlanResult, rollout, sample_tree_edges  # noqa: E402
+from rope_planning.planning.plan_result import PlanResult, sample_tree_edges  # noqa: E402
 from rope_planning.planning.transition_gates import TransitionGate  # noqa: E402
 from rope_planning.tasks.base import Task  # noqa: E402
 
@@ -64,19 +65,19 @@ def _make_sst(si: oc.SpaceInformation, config: PlannerConfig, space: ob.StateSpa
                                 "(no constructor); use RRT, KPIECE1 or EST") from None
 
 
-def _register_goal_projection(space: ob.StateSpace, goal_dims: list[int]) -> None:
+def _register_goal_projection(space: ob.StateSpace, goal_dims: list[int], rope_weight: float) -> None:
     """KPIECE1 and EST grow cells of a projection: the goal point's coordinates, 5 cm cells."""
     space.registerDefaultProjection(
-        ob.RealVectorOrthogonalProjectionEvaluator(space, [0.05] * len(goal_dims), goal_dims))
+        ob.RealVectorOrthogonalProjectionEvaluator(space, [0.05 * rope_weight] * len(goal_dims), goal_dims))
 
 
 def _make_kpiece(si: oc.SpaceInformation, config: PlannerConfig, space: ob.StateSpace, goal_dims: list[int]):
-    _register_goal_projection(space, goal_dims)
+    _register_goal_projection(space, goal_dims, config.rope_weight)
     return oc.KPIECE1(si)  # OMPL's default goal bias (0.05); the bindings expose no setter
 
 
 def _make_est(si: oc.SpaceInformation, config: PlannerConfig, space: ob.StateSpace, goal_dims: list[int]):
-    _register_goal_projection(space, goal_dims)
+    _register_goal_projection(space, goal_dims, config.rope_weight)
     return oc.EST(si)
 
 
@@ -188,7 +189,7 @@ class OmplPlanner:
         data = ob.PlannerData(si)
         planner.getPlannerData(data)
         edges = self._tree_edges(data)
-        planned = rollout(self.dynamics, start, actions, self.obstacles)
+        planned = extender.rollout(start, actions)
         return PlanResult(status=status, actions=actions, planned_states=planned,
                           predicted_distance=float(self.task.goal_distance(planned[-1], self.goal)),
                           planning_time=time.perf_counter() - t0, tree_size=int(data.numVertices()),
@@ -228,7 +229,8 @@ class _RopeGoal(ob.GoalSampleableRegion):
 
     def distanceGoal(self, state: ob.State) -> float:
         p = self.planner
-        return float(p.task.goal_distance(p._read(state), p.goal))
+        d = [state[i] / p.scale[i] - p.goal[j] for j, i in enumerate(p.goal_dims)]
+        return math.sqrt(sum(v * v for v in d))
 
     def sampleGoal(self, state: ob.State) -> None:
         self.planner._write(state, self.sample)

@@ -1,0 +1,58 @@
+"""`rope-planning demo`: the shipped dragging and dual-arm scenes, planned and executed with the shipped
+models, replays written: the whole method end to end in a few minutes on a laptop CPU."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import rope_planning
+from rope_planning.cli import plan_cmd
+from rope_planning.cli.plan_cmd import add_planner_options, plan_scene, planner_config
+from rope_planning.planning.methods import make_method
+from rope_planning.planning.problem_checks import check_problem
+from rope_planning.scenes import Scene
+from rope_planning.tasks import make_task
+
+DEMO_TASKS = ("dragging", "dual")
+
+
+def demo_scene_path(task_name: str) -> Path:
+    """`<repo>/data/scenes/demo_<task>.json`."""
+    return Path(rope_planning.__file__).parent.parent / "data" / "scenes" / f"demo_{task_name}.json"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="plan and execute the shipped demo scenes; write replays",
+                       description="Plan and execute data/scenes/demo_dragging.json and demo_dual.json with the "
+                                   "default models in data/models/<task>; write records and HTML replays.")
+    p.add_argument("--out", type=Path, default=Path("demo_out"), help="output directory (default: demo_out/)")
+    p.add_argument("--tasks", nargs="+", choices=DEMO_TASKS, default=list(DEMO_TASKS))
+    p.add_argument("--models-root", type=Path,
+                   help="directory holding one models directory per task (default: data/models)")
+    add_planner_options(p, budget=60.0)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    make_method(args.method)
+    config = planner_config(args)
+    jobs = []
+    for name in args.tasks:  # check everything before planning anything
+        task = make_task(name)
+        path = demo_scene_path(name)
+        scene = Scene.load(path)
+        check_problem(task, scene)
+        models = plan_cmd.load_models(task, args.models_root / name if args.models_root else None)
+        make_method(args.method).check_models(models, task)
+        jobs.append((task, scene, path, models))
+    results = []
+    for task, scene, path, models in jobs:
+        print(f"{task.name}: {path.name}, {len(scene.obstacles)} obstacles, method {args.method}, "
+              f"budget {args.budget:.0f} s", flush=True)
+        record = plan_scene(task, scene, str(path), args.method, models, args.budget, args.seed, config,
+                            args.out / f"{task.name}_record.json", args.out / f"{task.name}_replay.html", args.quiet)
+        results.append(record)
+    solved = sum(r.success for r in results)
+    print(f"demo: {solved}/{len(results)} scenes solved; open {args.out}/*_replay.html in a browser")
+    return 0

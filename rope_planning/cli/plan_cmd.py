@@ -1,0 +1,107 @@
+"""`rope-planning plan`: plan, execute, recover and replan one scene; write the record and a replay."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rope_planning.planning import PLANNER_NAMES, PlannerConfig, TrialRecord, TrialTrace, method_names, run_trial
+from rope_planning.planning.methods import make_method
+from rope_planning.planning.problem_checks import check_problem
+from rope_planning.scenes import Scene
+from rope_planning.tasks import Task, make_task, task_names
+
+
+def add_planner_options(p: argparse.ArgumentParser, budget: float) -> None:
+    p.add_argument("--method", default="classifier+recovery", help=f"one of: {', '.join(method_names())}")
+    p.add_argument("--budget", type=float, default=budget, help="seconds of planning plus execution per trial")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--planner", choices=PLANNER_NAMES, default="RRT", help="OMPL control planner")
+    p.add_argument("--attempt-time", type=float, default=None,
+                   help="planning time limit of one attempt in seconds (default: the planner config's)")
+    p.add_argument("--candidates", type=int, default=None,
+                   help="candidate controls evaluated per tree extension in one batched model call")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch CPU threads (default 1: the planner's small batches run fastest on one)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plan", help="plan and execute one scene (progress, JSON record, HTML replay)",
+                       description="Plan with the learned models, execute open loop in MuJoCo, measure, recover "
+                                   "when not progressing, and replan until the goal or the budget is reached.")
+    p.add_argument("--task", required=True, help=f"task name ({', '.join(task_names())})")
+    p.add_argument("--scene", required=True, type=Path, help="scene JSON file (rope-planning scene)")
+    p.add_argument("--models", type=Path, help="directory of trained models (default: data/models/<task>)")
+    p.add_argument("--record", type=Path, help="write the trial record (JSON) here")
+    p.add_argument("--html", type=Path, help="write a self-contained meshcat HTML replay here")
+    add_planner_options(p, budget=180.0)
+    p.set_defaults(func=run)
+
+
+def planner_config(args: argparse.Namespace) -> PlannerConfig:
+    """The PlannerConfig the options ask for; also applies --threads."""
+    import torch
+
+    torch.set_num_threads(max(1, args.threads))
+    changes: dict[str, Any] = {"planner": args.planner}
+    if args.attempt_time is not None:
+        changes["attempt_time_s"] = args.attempt_time
+    if args.candidates is not None:
+        changes["candidates_per_extension"] = args.candidates
+    return PlannerConfig(**changes)
+
+
+def load_models(task: Task, directory: Path | None) -> Any:
+    from rope_planning.models import default_models_dir, load_model_bundle
+
+    return load_model_bundle(directory or default_models_dir(task.name), task)
+
+
+def replay_html(task: Task, scene: Scene, trace: TrialTrace) -> str:
+    from rope_planning.viz import plan_html
+
+    edges = [e for e in trace.tree_edges if len(e)]
+    plans = [p for p in trace.planned_states if len(p) > 1]
+    return plan_html(task, scene, np.concatenate(edges) if edges else None,
+                     np.concatenate(plans) if plans else None, np.stack(trace.executed_states))
+
+
+def plan_scene(task: Task, scene: Scene, scene_file: str | None, method: str, models: Any, budget: float,
+               seed: int, config: PlannerConfig, record_path: Path | None, html_path: Path | None,
+               quiet: bool = False) -> TrialRecord:
+    """Run one trial, print progress, write the record and replay where asked."""
+    trace = TrialTrace() if html_path else None
+    record = run_trial(task, scene, method, models, budget_s=budget, seed=seed, config=config,
+                       progress=None if quiet else (lambda line: print(f"  {line}", flush=True)),
+                       trace=trace, scene_file=scene_file)
+    verdict = "reached the goal" if record.success else f"stopped ({record.stop_reason})"
+    print(f"{task.name} / {method}: {verdict}: distance {record.initial_distance:.3f} -> "
+          f"{record.final_distance:.3f} m, {record.n_attempts} attempts, {record.n_recoveries} recoveries, "
+          f"{record.time_spent:.1f} s", flush=True)
+    if record_path:
+        record_path.parent.mkdir(parents=True, exist_ok=True)
+        record_path.write_text(json.dumps(record.to_dict(), indent=1) + "\n")
+        print(f"  record: {record_path}")
+    if html_path and trace is not None:
+        html_path.parent.mkdir(parents=True, exist_ok=True)
+        html_path.write_text(replay_html(task, scene, trace))
+        print(f"  replay: {html_path}")
+    return record
+
+
+def run(args: argparse.Namespace) -> int:
+    task = make_task(args.task)
+    make_method(args.method)  # unknown method: refused before anything is loaded
+    config = planner_config(args)
+    scene = Scene.load(args.scene)
+    check_problem(task, scene)
+    models = load_models(task, args.models)
+    make_method(args.method).check_models(models, task)
+    plan_scene(task, scene, str(args.scene), args.method, models, args.budget, args.seed, config,
+               args.record, args.html, args.quiet)
+    return 0
