@@ -4,7 +4,8 @@
 
 1. `noop` trials (return at once) over the whole suite x N methods, with 1 worker (in-process),
    2 local worker processes, and (--ray) a new private local Ray instance: wall time per trial is the
-   overhead (pool start-up included), to set against a trial's budget (180 s in the reference).
+   overhead (pool start-up included), to set against a trial's budget (180 s in the reference);
+   a run of one scene shows the start-up alone. Medians of repeated runs (the machine is shared).
 2. The durable append alone (json + write + flush + fsync per line).
 3. `synthetic` trials that sleep 0.5 s, on 2 workers: parallel efficiency = ideal / measured wall.
 """
@@ -12,6 +13,7 @@
 from __future__ import annotations
 
 import argparse
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -46,12 +48,14 @@ def main() -> None:
     print(f"suite {suite.name}: {len(suite)} scenes x {len(methods)} methods, noop trials")
     setups = [(1, "local"), (2, "local")] + ([(2, "ray")] if args.ray else [])
     for workers, backend in setups:
-        # Two run sizes separate the fixed start-up cost (pool or cluster) from the cost per trial.
-        n1, wall1 = _noop_run(suite, methods, workers, backend, root, len(suite) // 2)
-        n2, wall2 = _noop_run(suite, methods, workers, backend, root, len(suite))
-        per_trial = (wall2 - wall1) / (n2 - n1)
-        print(f"  {backend:5s} workers={workers}: {n2} trials in {wall2:.2f} s, {n1} in {wall1:.2f} s -> "
-              f"{1e3 * per_trial:.2f} ms per trial + {wall1 - n1 * per_trial:.2f} s start-up")
+        reps = 2 if backend == "ray" else 3
+        small = [_noop_run(suite, methods, workers, backend, root, 1)[1] for _ in range(reps)]
+        runs = [_noop_run(suite, methods, workers, backend, root, len(suite)) for _ in range(reps)]
+        n, wall, start = runs[0][0], statistics.median(w for _, w in runs), statistics.median(small)
+        further = 1e3 * (wall - start) / (n - len(methods))
+        print(f"  {backend:5s} workers={workers}: {n} trials in {wall:.2f} s ({1e3 * wall / n:.2f} ms per trial, "
+              f"start-up included); a {len(methods)}-trial run: {start:.2f} s; so {further:.2f} ms per further "
+              f"trial [medians of {reps}]")
 
     log = TrialLog(root / "append.jsonl")
     entry = {"scene": "scene_000", "method": "classifier", "record": noop_trial("dragging", "x.json", "m", 0, 0)}
