@@ -38,6 +38,7 @@ class TrainConfig:
     weight_decay: float = 0.0
     seed: int = 0
     max_minutes: float = 0.0  # wall-clock cap on training; 0 = none
+    grad_clip: float = 10.0  # max gradient norm per step; 0 = no clipping
 
     def __post_init__(self) -> None:
         if self.horizon < 1 or self.batch_size < 1 or self.max_epochs < 1:

@@ -67,6 +67,9 @@ class DynamicsNet(nn.Module):
         self.mlp = EnsembleMLP(in_dim, out_dim, config.hidden, config.members, config.dropout, config.train.seed)
         self.in_norm = Normalizer(in_dim)
         self.out_norm = Normalizer(state_dim)
+        if config.residual:  # start as the zero-motion model: early rollouts cannot blow up
+            nn.init.zeros_(self.mlp.weights[-1])
+            nn.init.zeros_(self.mlp.biases[-1])
 
     def fit_normalizers(self, x: np.ndarray, u: np.ndarray, env: np.ndarray | None, x_next: np.ndarray) -> None:
         """Statistics from model-frame transitions x [M, D], u [M, A], env [M, E], x' [M, D]."""

@@ -30,10 +30,13 @@ class EnsembleMLP(nn.Module):
         self.members = members
         self.dropout = dropout
         self.mc_dropout = False
+        # Plain references: iterating ParameterLists costs ~60 us per call at batch 1. load_state_dict
+        # copies into these same tensors, so the references stay valid.
+        self._layers = list(zip(self.weights, self.biases))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+        last = len(self._layers) - 1
+        for i, (w, b) in enumerate(self._layers):
             x = torch.baddbmm(b, x, w)
             if i < last:
                 x = torch.relu(x)

@@ -57,6 +57,8 @@ def fit(module: nn.Module, loss_fn: LossFn, n_train: int, n_val: int, cfg: Train
                 loss = loss_fn(idx)
                 opt.zero_grad()
                 loss.backward()
+                if cfg.grad_clip:
+                    nn.utils.clip_grad_norm_(module.parameters(), cfg.grad_clip)
                 opt.step()
                 total += float(loss.detach()) * len(idx)
                 count += len(idx)
