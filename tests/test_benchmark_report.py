@@ -83,3 +83,21 @@ def test_report_refuses_corrupt_line(run_dir, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("rope-planning report: error:") and "trials.jsonl:4: corrupt line" in err
     assert len(err.splitlines()) == 1
+
+
+def test_budget_trend_over_several_runs(run_dir, tmp_path, capsys):
+    other = tmp_path / "b120"
+    other.mkdir()
+    manifest = json.loads((run_dir / "run.json").read_text()) | {"budget_s": 120.0}
+    (other / "run.json").write_text(json.dumps(manifest))
+    lines = [_entry(f"scene_{i:03d}", m, 0.01 if i < k else 0.2, 1, 0, 1.0)
+             for m, k in (("no-classifier", 5), ("classifier", 9)) for i in range(10)]
+    (other / "trials.jsonl").write_text("".join(json.dumps(e) + "\n" for e in lines))
+    out_json, plot = tmp_path / "trend.json", tmp_path / "trend.png"
+    assert main(["report", str(other), str(run_dir), "--json", str(out_json), "--trend-plot", str(plot)]) == 0
+    text = capsys.readouterr().out
+    assert "| method | 60 s | 120 s |" in text
+    assert "| classifier | 80 % (10) | 90 % (10) |" in text and "| no-classifier | 30 % (10) | 50 % (10) |" in text
+    trend = json.loads(out_json.read_text())["trend"]
+    assert trend["budgets_s"] == [60.0, 120.0] and plot.read_bytes()[:4] == b"\x89PNG"
+    assert main(["report", str(other), str(run_dir), "--plot", str(tmp_path / "x.png")]) == 1

@@ -1,4 +1,5 @@
-"""`rope-planning report`: the comparison table, paired tests and success curve of a benchmark run."""
+"""`rope-planning report`: comparison table, paired tests and success curve of benchmark runs, and the
+success-versus-budget trend of several runs."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
+from rope_planning.benchmark.budget_trend import budget_trend, plot_trend, trend_table
 from rope_planning.benchmark.report import (
     DEFAULT_BASELINE,
     SUCCESS_THRESHOLD,
@@ -14,20 +16,23 @@ from rope_planning.benchmark.report import (
     markdown_table,
     plot_success_curves,
 )
+from rope_planning.errors import RopePlanningError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "report",
-        help="summarise a benchmark run: success with 95 %% CI, paired tests, curve",
+        help="summarise benchmark runs: success with 95 %% CI, paired tests, curves, budget trend",
         description="Per method: success rate (final distance <= threshold) with a 95 % Wilson "
         "interval, median final distance, mean time, planning attempts and "
         "recoveries; per method against the baseline on the same scenes: exact "
-        "McNemar test on success and Wilcoxon signed-rank test on final distance.",
+        "McNemar test on success and Wilcoxon signed-rank test on final distance. "
+        "Several runs (the same suite at different --budget) also give a success-versus-budget table.",
     )
-    p.add_argument("run", type=Path, help="benchmark --out folder (or a trials .jsonl file)")
+    p.add_argument("runs", nargs="+", type=Path, help="benchmark --out folder(s) (or trials .jsonl files)")
     p.add_argument("--json", type=Path, help="also write the full report as JSON here")
-    p.add_argument("--plot", type=Path, help="success-versus-threshold plot (.png, .svg or .pdf)")
+    p.add_argument("--plot", type=Path, help="success-versus-threshold plot (.png, .svg or .pdf); one run only")
+    p.add_argument("--trend-plot", type=Path, help="success-versus-budget plot of several runs (.png, .svg, .pdf)")
     p.add_argument(
         "--baseline", default=DEFAULT_BASELINE, help=f"method to test against (default {DEFAULT_BASELINE})"
     )
@@ -37,14 +42,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    trials, manifest, duplicates = load_trials(args.run)
+def _run_report(path: Path, args: argparse.Namespace) -> dict:
+    """Print one run's header, table and notes; return its report dict."""
+    trials, manifest, duplicates = load_trials(path)
     report = build_report(
         trials, method_order=manifest.get("methods", ()), threshold=args.threshold, baseline=args.baseline
     )
     expected = manifest.get("n_scenes")
     incomplete = {s["method"]: s["n"] for s in report["methods"] if expected and s["n"] < expected}
-    report["run"] = {
+    report["run"] = {"path": str(path)} | {
         k: manifest.get(k)
         for k in ("task", "suite_name", "suite_id", "budget_s", "seed", "trial_function", "n_scenes")
     }
@@ -63,11 +69,33 @@ def run(args: argparse.Namespace) -> int:
         print(f"note: {method} has {n} of {expected} scenes finished (run incomplete)")
     if duplicates:
         print(f"note: {duplicates} duplicate trial(s) ignored (first kept)")
+    return report
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.plot and len(args.runs) > 1:
+        raise RopePlanningError("--plot draws one run's threshold curve; give one run (or use --trend-plot)")
+    if args.trend_plot and len(args.runs) < 2:
+        raise RopePlanningError("--trend-plot needs runs at two or more budgets")
+    reports = []
+    for i, path in enumerate(args.runs):
+        if i:
+            print()
+        reports.append(_run_report(path, args))
+    result: dict = reports[0]
+    if len(reports) > 1:
+        trend = budget_trend(reports)
+        print(f"\nsuccess (scenes) by budget, {trend['task']}:")
+        print(trend_table(trend))
+        result = {"runs": reports, "trend": trend}
+        if args.trend_plot:
+            plot_trend(trend, args.trend_plot)
+            print(f"wrote {args.trend_plot}")
     if args.json:
-        args.json.write_text(json.dumps(report, indent=1) + "\n")
+        args.json.write_text(json.dumps(result, indent=1) + "\n")
         print(f"wrote {args.json}")
     if args.plot:
-        title = f"{manifest.get('task', '')} success versus goal threshold".strip()
-        plot_success_curves(report, args.plot, title=title)
+        title = f"{reports[0]['run'].get('task') or ''} success versus goal threshold".strip()
+        plot_success_curves(reports[0], args.plot, title=title)
         print(f"wrote {args.plot}")
     return 0
