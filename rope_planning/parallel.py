@@ -22,6 +22,7 @@ import argparse
 import multiprocessing
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
 from rope_planning.errors import RopePlanningError
@@ -74,7 +75,12 @@ def _local(fn: Callable[[Item], Result], items: list[Item], workers: int) -> Ite
             done, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
             for future in done:
                 item = pending.pop(future)
-                yield item, future.result()
+                try:
+                    result = future.result()
+                except BrokenProcessPool:
+                    raise BackendError("a worker process died (killed, out of memory, or a crash in native "
+                                       "code); work finished so far is kept") from None
+                yield item, result
         finished = True
     finally:
         if finished:

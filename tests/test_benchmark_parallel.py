@@ -2,6 +2,7 @@
 
 import builtins
 import math
+import os
 
 import pytest
 
@@ -41,3 +42,12 @@ def test_refusals_are_one_line_errors(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_ray)
     with pytest.raises(BackendError, match=r"pip install 'rope_planning\[ray\]'"):
         list(imap_unordered(math.sqrt, [1], backend="ray"))
+
+
+def _dies(x: int) -> int:
+    os._exit(3)
+
+
+def test_a_dead_worker_is_a_clear_error():
+    with pytest.raises(BackendError, match="worker process died"):
+        list(imap_unordered(_dies, range(3), workers=2))
