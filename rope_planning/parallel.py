@@ -43,8 +43,13 @@ def imap_unordered(
     workers: int = 1,
     backend: str = "local",
     address: str | None = None,
+    fresh_process: bool = False,
 ) -> Iterator[tuple[Item, Result]]:
     """Yield ``(item, fn(item))`` for every item, in the order they finish.
+
+    `fresh_process`: run every item in a new worker process (even with ``workers=1``), so no item
+    sees state left by another (process-wide random generators, caches); costs a process start
+    and the imports per item.
 
     An exception raised by `fn` propagates out of the iterator; callers that want to survive one
     bad item catch inside `fn`. An exception, closing the iterator early (break) or Ctrl-C stops
@@ -53,20 +58,25 @@ def imap_unordered(
     if backend == "local":
         if workers < 1:
             raise BackendError(f"--workers must be at least 1 for the local backend, got {workers}")
-        return _local(fn, list(items), workers)
+        return _local(fn, list(items), workers, fresh_process)
     if backend == "ray":
         if workers < 0:
             raise BackendError(f"--workers must be 0 (all cluster CPUs) or more, got {workers}")
-        return _ray(fn, list(items), workers, address)
+        return _ray(fn, list(items), workers, address, fresh_process)
     raise BackendError(f"unknown backend {backend!r} (expected one of {', '.join(BACKENDS)})")
 
 
-def _local(fn: Callable[[Item], Result], items: list[Item], workers: int) -> Iterator[tuple[Item, Result]]:
-    if workers == 1 or len(items) <= 1:
+def _local(
+    fn: Callable[[Item], Result], items: list[Item], workers: int, fresh_process: bool
+) -> Iterator[tuple[Item, Result]]:
+    if not items:
+        return
+    if not fresh_process and (workers == 1 or len(items) == 1):
         for item in items:
             yield item, fn(item)
         return
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=multiprocessing.get_context("spawn"))
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=multiprocessing.get_context("spawn"),
+                               max_tasks_per_child=1 if fresh_process else None)
     finished = False
     try:
         pending: dict[Future, Any] = {pool.submit(fn, item): item for item in items}
@@ -111,7 +121,7 @@ def _import_ray() -> Any:
 
 
 def _ray(
-    fn: Callable[[Item], Result], items: list[Item], workers: int, address: str | None
+    fn: Callable[[Item], Result], items: list[Item], workers: int, address: str | None, fresh_process: bool
 ) -> Iterator[tuple[Item, Result]]:
     ray = _import_ray()
     started_here = not ray.is_initialized()
@@ -123,7 +133,7 @@ def _ray(
     pending: dict[Any, Any] = {}
     try:
         limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
-        remote_fn = ray.remote(num_cpus=1, max_retries=0)(fn)
+        remote_fn = ray.remote(num_cpus=1, max_retries=0, max_calls=1 if fresh_process else 0)(fn)
         queue = iter(items)
         for item in queue:
             pending[remote_fn.remote(item)] = item

@@ -51,3 +51,13 @@ def _dies(x: int) -> int:
 def test_a_dead_worker_is_a_clear_error():
     with pytest.raises(BackendError, match="worker process died"):
         list(imap_unordered(_dies, range(3), workers=2))
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_fresh_process_runs_each_item_in_a_new_process(workers):
+    pids = dict(imap_unordered(_pid, range(4), workers=workers, fresh_process=True))
+    assert len(set(pids.values())) == 4 and os.getpid() not in pids.values()
+
+
+def _pid(x: int) -> int:
+    return os.getpid()

@@ -194,8 +194,12 @@ def run_benchmark(
     address: str | None = None,
     max_scenes: int | None = None,
     progress: bool = True,
+    fresh_process: bool = False,
 ) -> RunSummary:
-    """Run the missing trials of (suite x methods) into `out`; see the module docstring."""
+    """Run the missing trials of (suite x methods) into `out`; see the module docstring.
+
+    `fresh_process`: each trial in a new worker process (see `rope_planning.parallel`).
+    """
     if not methods:
         raise RopePlanningError("no methods given")
     if len(set(methods)) != len(methods):
@@ -227,6 +231,7 @@ def run_benchmark(
             "started": _now(),
             "backend": backend,
             "workers": workers,
+            "fresh_process": fresh_process,
             "host": socket.gethostname(),
             "to_run": len(todo),
         }
@@ -248,6 +253,7 @@ def run_benchmark(
                 workers=workers,
                 backend=backend,
                 address=address,
+                fresh_process=fresh_process,
             ):
                 entry = {
                     "scene": spec.scene_id,

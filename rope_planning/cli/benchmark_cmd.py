@@ -53,6 +53,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "testing and overhead), or MODULE:FUNCTION",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--fresh-process", action="store_true",
+                   help="run every trial in a new worker process, so no trial sees state another left behind "
+                        "(OMPL's random generator takes one seed per process); costs a few seconds per trial")
     add_backend_arguments(p)
     p.set_defaults(func=run)
 
@@ -96,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
         address=args.address,
         max_scenes=args.max_scenes,
         progress=not args.quiet,
+        fresh_process=args.fresh_process,
     )
     done = summary.already_done + summary.finished
     print(
