@@ -9,6 +9,7 @@ is on, with a fresh token shared by head and client through RAY_AUTH_TOKEN.
 import json
 import os
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
@@ -65,6 +66,7 @@ def ray_head():
         except subprocess.TimeoutExpired:
             os.killpg(head.pid, signal.SIGKILL)
             head.wait()
+        shutil.rmtree(temp, ignore_errors=True)
 
 
 def test_benchmark_on_a_local_ray_head(ray_head, tmp_path):
