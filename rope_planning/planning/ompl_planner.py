@@ -32,7 +32,7 @@ ou.setLogLevel(ou.LOG_WARN)
 _seeded = False
 
 
-def _seed_ompl(seed: int) -> None:
+def seed_ompl(seed: int) -> None:
     """OMPL's random generator can be seeded once per process (later calls only print an error)."""
     global _seeded
     if not _seeded:
@@ -168,7 +168,7 @@ class OmplPlanner:
     def plan(self, start: np.ndarray, time_limit: float, seed: int = 0) -> PlanResult:
         """Plan from `start` [S] for at most `time_limit` s."""
         t0 = time.perf_counter()
-        _seed_ompl(seed)
+        seed_ompl(seed)
         self.extender.reset()
         si, pdef, planner = self._build(np.asarray(start, dtype=float))
         deadline = t0 + max(0.0, time_limit)
