@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 import torch
 
+from rope_planning.errors import RopePlanningError
+
 from rope_planning.geometry import Obstacle, scene_sdf
 from rope_planning.models.classifier import load_classifier
 from rope_planning.models.classifier_evaluation import evaluate_classifier
@@ -101,7 +103,10 @@ def test_classifier_trains_evaluates_and_round_trips(cluttered, median_threshold
                                           tmp_path / "run", progress=False)
     assert isinstance(clf, ReliabilityClassifier) and np.isfinite(result.best_val_loss)
     assert 0.2 < stats["positive_fraction"] < 0.8
-    loaded = load_classifier(tmp_path / "run", cluttered.task)
+    with pytest.raises(RopePlanningError, match="disagreement"):  # needs its dynamics or the disagreement
+        load_classifier(tmp_path / "run", cluttered.task).p_reliable(cluttered.states[:1, 0], cluttered.actions[:1, 0],
+                                                                      cluttered.states[:1, 0], [])
+    loaded = load_classifier(tmp_path / "run", cluttered.task, ZeroMotion())
     s, a = cluttered.states[:3, 0], cluttered.actions[:3, 0]
     np.testing.assert_allclose(loaded.p_reliable(s, a, s, cluttered.scenes[0].obstacles),
                                clf.p_reliable(s, a, s, cluttered.scenes[0].obstacles), rtol=1e-5)

@@ -41,7 +41,7 @@ def test_train_and_evaluate_all_three_networks(datasets, capsys):
     assert "nearest_neighbour" in figs["baselines"]  # found the dynamics' data through its run
     assert main(["train", "recovery", "--data", str(r / "clut"), "--dynamics", str(runs / "dynamics"),
                  "--classifier", str(runs / "classifier"), "--out", str(runs / "recovery"), "--quiet",
-                 *TINY, "n_samples=4"]) == 0
+                 *TINY, "n_samples=4", "stuck_threshold=1.0"]) == 0
     assert main(["evaluate", "recovery", str(runs / "recovery"), "--data", str(r / "clut"), "--states", "2"]) == 0
     out = capsys.readouterr().out
     assert "trained dynamics" in out and "balanced_accuracy" in out and "escape_rate_network" in out

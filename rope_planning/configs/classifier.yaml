@@ -1,14 +1,16 @@
-# Reliability classifier with the cheap environment encoding: signed distance (and its gradient)
-# at the current and predicted rope points and grippers, fed with the states and action to an MLP.
+# Reliability classifier with the cheap environment encoding: signed distance of the obstacles at
+# the current and predicted rope points and grippers, fed with the states and action to an MLP.
 kind: classifier
 encoder: sdf           # sdf | grid
 hidden: [128, 128]
 threshold: null        # label threshold on ||true - predicted|| of the rope vector (m); null = task default
 start_threshold: null  # drop windows whose start already disagrees by more than this; null = threshold
-use_disagreement: false # true adds log10 of the ensemble disagreement (costs a second dynamics call)
-sdf_gradient: true
+use_disagreement: true  # log10 of the ensemble disagreement as input (AUROC dual 0.64 -> 0.71, dragging 0.83 -> 0.84)
+sdf_gradient: false     # the gradient features made the MLP overfit (dragging AUROC 0.80 with, 0.83 without)
 label_horizon: 3       # open-loop steps per labelling window; the start of each must agree
 max_examples: 0        # 0 = all
+downsample: false      # balance by class weights on all data (down-sampling to equal counts measured worse)
+dropout: 0.0
 train:
   lr: 0.001
   batch_size: 64

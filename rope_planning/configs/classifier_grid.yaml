@@ -6,9 +6,10 @@ hidden: [128]
 grid_shape: null       # cells; null = task default: [24, 24, 4] planar (dragging), [16, 16, 16] 3-D (dual)
 grid_resolution: null  # m per cell; null = task default: 0.03 planar, 0.05 3-D
 conv_channels: [8, 16]
-use_disagreement: false
+use_disagreement: true
 label_horizon: 3
 max_examples: 20000    # voxel inputs are large; cap the training set
+downsample: true       # the reference's balancing (equal class counts)
 train:
   lr: 0.001
   batch_size: 64

@@ -10,8 +10,8 @@ train:
   horizon: 5           # rollout loss over this many steps
   lr: 0.001
   batch_size: 64
-  max_epochs: 60
-  patience: 8
+  max_epochs: 200
+  patience: 10
   val_fraction: 0.15
   weight_decay: 0.0
   seed: 0

@@ -3,6 +3,7 @@ kind: recovery
 hidden: [128, 128]
 n_samples: 32          # actions sampled per state to label "stuck" and the recovery probability
 positive_weight: null  # null = n_negative / n_positive
+stuck_threshold: 0.0    # recovery probability at or below which a state is stuck (reference: 0)
 max_trajectories: 400  # label only the first N trajectories (about 12 ms per state on one core); 0 = all
 train:
   lr: 0.001

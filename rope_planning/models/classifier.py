@@ -54,7 +54,7 @@ class ClassifierNet(nn.Module):
         self.norm = Normalizer(vec_dim)
         self.grid = GridEncoder(grid_shape, config.conv_channels) if grid_shape else None
         in_dim = vec_dim + (self.grid.out_dim if self.grid else 0)
-        self.mlp = EnsembleMLP(in_dim, 1, config.hidden, 1, 0.0, config.train.seed)
+        self.mlp = EnsembleMLP(in_dim, 1, config.hidden, 1, config.dropout, config.train.seed)
 
     def forward(self, vec: torch.Tensor, grid: torch.Tensor | None = None) -> torch.Tensor:
         z = self.norm(vec)

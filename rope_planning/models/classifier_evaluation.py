@@ -72,11 +72,14 @@ def collision_scores(clf: LearnedClassifier, lt: LabeledTransitions) -> np.ndarr
     return out - task.rope.radius
 
 
-def query_cost(clf: LearnedClassifier, lt: LabeledTransitions, batch: int, repeats: int) -> float:
-    """Seconds per transition of `p_reliable` (features included) at `batch`, one scene's obstacles."""
+def query_cost(clf: LearnedClassifier, lt: LabeledTransitions, batch: int, repeats: int,
+               own_disagreement: bool = False) -> float:
+    """Seconds per transition of `p_reliable` (features included) at `batch`, one scene's obstacles.
+    `own_disagreement`: the classifier computes the disagreement with its dynamics (as when a caller
+    passes none) instead of receiving it."""
     n = min(batch, len(lt))
     obs = lt.obstacles[0]
-    args = (lt.states[:n], lt.actions[:n], lt.predicted[:n], obs, lt.disagreement[:n])
+    args = (lt.states[:n], lt.actions[:n], lt.predicted[:n], obs, None if own_disagreement else lt.disagreement[:n])
     clf.p_reliable(*args)
     t0 = time.perf_counter()
     for _ in range(repeats):
@@ -109,4 +112,7 @@ def evaluate_classifier(clf: LearnedClassifier, dynamics: Any, data: TrajectoryS
             labels, nearest_neighbour_scores(free, lt))
     out["seconds_per_query_batch1"] = query_cost(clf, lt, 1, 300)
     out["seconds_per_query_batch256"] = query_cost(clf, lt, 256, 10)
+    if clf.config.use_disagreement and clf.dynamics is not None:
+        out["seconds_per_query_batch1_own_disagreement"] = query_cost(clf, lt, 1, 300, own_disagreement=True)
+        out["seconds_per_query_batch256_own_disagreement"] = query_cost(clf, lt, 256, 10, own_disagreement=True)
     return out

@@ -64,7 +64,10 @@ def train_classifier(dynamics: Any, data: TrajectorySet, config: ClassifierConfi
     train_traj, val_traj = split_indices(len(data), config.train.val_fraction, config.train.seed)
     rng = np.random.default_rng(config.train.seed)
     train = labelled.of_trajectories(train_traj)
-    train = train.subset(balance(train.label, rng, config.max_examples))
+    if config.downsample:
+        train = train.subset(balance(train.label, rng, config.max_examples))
+    elif config.max_examples and len(train) > config.max_examples:
+        train = train.subset(np.sort(rng.choice(len(train), config.max_examples, replace=False)))
     val = labelled.of_trajectories(val_traj)
     if len(np.unique(train.label)) < 2:
         raise RopePlanningError(f"all {len(train)} training transitions have the same label at threshold "

@@ -32,8 +32,8 @@ class TrainConfig:
     horizon: int = 5  # rollout loss horizon (steps); dynamics only
     lr: float = 1e-3
     batch_size: int = 64
-    max_epochs: int = 60
-    patience: int = 8  # early stopping: epochs without validation improvement
+    max_epochs: int = 200
+    patience: int = 10  # early stopping: epochs without validation improvement
     val_fraction: float = 0.15  # of trajectories held out for validation
     weight_decay: float = 0.0
     seed: int = 0
@@ -86,12 +86,14 @@ class ClassifierConfig:
     threshold: float | None = None  # m, on the flattened rope vector; None = task default
     start_threshold: float | None = None  # m; None = threshold
     use_disagreement: bool = False
-    sdf_gradient: bool = True
+    sdf_gradient: bool = False
     grid_shape: list[int] | None = None
     grid_resolution: float | None = None
     conv_channels: list[int] = field(default_factory=lambda: [8, 16])
     label_horizon: int = 3  # open-loop steps per labelling window (1 = one step from the true state)
     max_examples: int = 0  # cap on training examples after balancing; 0 = all
+    downsample: bool = True  # balance by down-sampling the majority class (else class weights only)
+    dropout: float = 0.0
     train: TrainConfig = field(default_factory=lambda: TrainConfig(val_fraction=0.2))
 
     def __post_init__(self) -> None:
@@ -110,6 +112,7 @@ class RecoveryConfig:
     n_samples: int = 32
     positive_weight: float | None = None  # None = n_negative / n_positive
     max_trajectories: int = 0  # label only the first N trajectories (about 12 ms per state); 0 = all
+    stuck_threshold: float = 0.0  # states with recovery probability <= this are "stuck" (reference: 0)
     train: TrainConfig = field(default_factory=lambda: TrainConfig(val_fraction=0.2))
 
 

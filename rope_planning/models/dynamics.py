@@ -102,13 +102,14 @@ class DynamicsNet(nn.Module):
 
 
 def rollout(net: DynamicsNet, frame: Frame, start: torch.Tensor, actions: torch.Tensor,
-            env_fn: Any = None) -> tuple[torch.Tensor, list[torch.Tensor | None]]:
-    """Predict H steps from global start [B, D] under actions [B, H, A].
+            env_fn: Any = None, samples: int | None = None) -> tuple[torch.Tensor, list[torch.Tensor | None]]:
+    """Predict H steps from global start [B, D] under actions [B, H, A] with K = `samples`
+    parallel predictions (default `net.samples`: ensemble members or MC-dropout samples).
 
     Returns (global states [K, B, H, D], per-step log-variances). `env_fn(step, states [K*B, D]
     numpy) -> [K*B, E]` supplies environment features at the (predicted) states of each step.
     """
-    k = net.samples
+    k = samples or net.samples
     s = start.unsqueeze(0).expand(k, *start.shape)
     out, log_vars = [], []
     for h in range(actions.shape[1]):

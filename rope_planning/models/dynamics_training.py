@@ -38,8 +38,9 @@ class WindowData:
 def rollout_loss(net: DynamicsNet, frame: Frame, data: WindowData, idx: np.ndarray, env_fn: Any = None
                  ) -> torch.Tensor:
     """Mean over members, windows, steps and coordinates of the squared error in units of the
-    output normalisation (MSE), or of the Gaussian negative log-likelihood for `gaussian`."""
-    pred, log_vars = rollout(net, frame, data.starts[idx], data.actions[idx], env_fn)
+    output normalisation (MSE), or of the Gaussian negative log-likelihood for `gaussian`.
+    Each ensemble member rolls out on its own; MC dropout trains one sample per window."""
+    pred, log_vars = rollout(net, frame, data.starts[idx], data.actions[idx], env_fn, net.config.members)
     err = (pred - data.targets[idx].unsqueeze(0)) / net.out_norm.std
     if net.config.variant != "gaussian":
         return (err ** 2).mean()
@@ -93,7 +94,7 @@ def train_dynamics(data: TrajectorySet, config: DynamicsConfig, out: str | Path 
     fit_normalizers(model, train)
     tw = make_windows(train, config.train.horizon, config.env_features)
     vw = make_windows(val, config.train.horizon, config.env_features)
-    members = model.net.samples if config.variant == "ensemble" else 1
+    members = config.members
 
     def loss_on(w: WindowData) -> Any:
         def loss(idx: np.ndarray) -> torch.Tensor:

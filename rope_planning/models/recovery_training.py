@@ -37,8 +37,9 @@ class RecoveryExamples:
 
 
 def recovery_examples(dynamics: Any, classifier: Any, data: TrajectorySet, n_samples: int, seed: int,
-                      progress: bool = False) -> RecoveryExamples:
-    """Label every state of `data` with its recovery probability; examples start in stuck states."""
+                      stuck_threshold: float = 0.0, progress: bool = False) -> RecoveryExamples:
+    """Label every state of `data` with its recovery probability; examples start in stuck states
+    (probability <= `stuck_threshold`)."""
     rng = np.random.default_rng(seed)
     worlds = WorldCache()
     m, t1 = data.states.shape[:2]
@@ -47,7 +48,7 @@ def recovery_examples(dynamics: Any, classifier: Any, data: TrajectorySet, n_sam
         obs = data.scenes[i].obstacles
         prob[i] = true_recovery_probability(dynamics, classifier, data.task, data.states[i], obs, rng,
                                             n_samples, worlds)
-    traj, step = np.nonzero(prob[:, :-1] <= 0.0)
+    traj, step = np.nonzero(prob[:, :-1] <= stuck_threshold)
     return RecoveryExamples(data.states[traj, step], data.actions[traj, step], prob[traj, step + 1], traj,
                             [data.scenes[i].obstacles for i in traj], prob)
 
@@ -68,7 +69,8 @@ def train_recovery(dynamics: Any, classifier: Any, data: TrajectorySet, config: 
     model = LearnedRecovery(data.task, config, data.dataset_id)
     if config.max_trajectories and len(data) > config.max_trajectories:
         data = data.subset(np.arange(config.max_trajectories))
-    ex = recovery_examples(dynamics, classifier, data, config.n_samples, config.train.seed, progress)
+    ex = recovery_examples(dynamics, classifier, data, config.n_samples, config.train.seed,
+                           config.stuck_threshold, progress)
     train_traj, val_traj = split_indices(len(data), config.train.val_fraction, config.train.seed)
     tr = np.isin(ex.trajectory, train_traj)
     if tr.sum() < 2:
@@ -79,7 +81,8 @@ def train_recovery(dynamics: Any, classifier: Any, data: TrajectorySet, config: 
     model.net.norm.fit(x[tr].numpy())
     n_pos = int((y[tr] > 0).sum())
     pos_weight = config.positive_weight or max(1.0, (int(tr.sum()) - n_pos) / max(n_pos, 1))
-    stats = {"states": int(ex.state_probability.size), "stuck_fraction": float((ex.state_probability <= 0).mean()),
+    stuck = float((ex.state_probability <= config.stuck_threshold).mean())
+    stats = {"states": int(ex.state_probability.size), "stuck_fraction": stuck,
              "examples": len(ex), "train_examples": int(tr.sum()), "positive_fraction": float((y > 0).float().mean()),
              "positive_weight": pos_weight, **(sources or {})}
     run = None
@@ -103,7 +106,8 @@ def evaluate_recovery(model: LearnedRecovery, dynamics: Any, classifier: Any, da
     chosen by the network (best of `n_samples` valid actions) versus one random valid action."""
     data_eval, was_training = held_out(model, data)
     n = model.config.n_samples
-    ex = recovery_examples(dynamics, classifier, data_eval, n, seed + 1)
+    stuck = model.config.stuck_threshold
+    ex = recovery_examples(dynamics, classifier, data_eval, n, seed + 1, stuck)
     rng = np.random.default_rng(seed)
     order = rng.permutation(len(ex))[:max_states]
     worlds = WorldCache()
@@ -121,11 +125,11 @@ def evaluate_recovery(model: LearnedRecovery, dynamics: Any, classifier: Any, da
             env.set_state(state)
             nxt, _, _, _, _ = env.step(action)
             p = true_recovery_probability(dynamics, classifier, model.task, nxt[None], obs, rng, n, worlds)[0]
-            escaped[name].append(p > 0.0)
+            escaped[name].append(p > stuck)
     pred = model.recovery_probability(ex.states, ex.actions, ex.obstacles) if len(ex) else np.zeros(0)
     return {
         "task": model.task.name, "dataset_id": data.dataset_id, "held_out_split": was_training,
-        "stuck_states": len(ex), "stuck_fraction": float((ex.state_probability <= 0).mean()),
+        "stuck_states": len(ex), "stuck_fraction": float((ex.state_probability <= stuck).mean()),
         "evaluated_states": len(order),
         "escape_rate_network": float(np.mean(escaped["network"])) if order.size else float("nan"),
         "escape_rate_random": float(np.mean(escaped["random"])) if order.size else float("nan"),
