@@ -6,4 +6,4 @@ residual: true
 hidden: [256, 256]
 env_features: true
 train:
-  horizon: 1
+  horizon: 5            # features are recomputed at the predicted states; horizon 1 diverged open loop

@@ -7,6 +7,7 @@ Shipped defaults live in `<repo>/data/models/<task>/`.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,6 +18,8 @@ from rope_planning.models.classifier import LearnedClassifier, load_classifier
 from rope_planning.models.dynamics import LearnedDynamics, load_dynamics
 from rope_planning.models.recovery import LearnedRecovery, load_recovery
 from rope_planning.tasks import Task, make_task
+
+log = logging.getLogger(__name__)
 
 COMPONENTS = ("dynamics", "classifier", "recovery", "full_dynamics")
 
@@ -61,6 +64,10 @@ def load_model_bundle(directory: str | Path, task: Task | str) -> ModelBundle:
         bundle.full_dynamics = load_dynamics(paths["full_dynamics"], task)
     if paths["classifier"]:
         bundle.classifier = load_classifier(paths["classifier"], task, bundle.dynamics)
+        trained_with = bundle.classifier.meta.get("extra", {}).get("dynamics_dataset_id")
+        if bundle.dynamics is not None and trained_with and trained_with != bundle.dynamics.dataset_id:
+            log.warning("%s: classifier was labelled with a dynamics model trained on dataset %s, the bundle's "
+                        "dynamics was trained on %s", d, trained_with, bundle.dynamics.dataset_id)
     if paths["recovery"]:
         bundle.recovery = load_recovery(paths["recovery"], task)
     return bundle
