@@ -1,7 +1,7 @@
 """Planner speed: extensions per second inside the gated RRT against the bare model forward, and
 whether evaluating k candidate controls per extension in one batched call plans faster.
 
-    python scripts/bench_planner.py --task dragging            # about 2 minutes on 2 cores
+    python scripts/bench_planner.py --task dragging            # about 4 minutes on 2 cores
     python scripts/bench_planner.py --task dual --models data/models/dual
 
 Measured (median of `--repeats` rounds, interleaved so machine noise hits every variant alike):
@@ -9,7 +9,7 @@ Measured (median of `--repeats` rounds, interleaved so machine noise hits every 
   trivial RRT      OMPL control RRT whose Python propagator only copies the state: the OMPL + callback floor
   gated RRT        the planner's own extension (validity, dynamics, classifier, conversion) on the scene,
                    towards an unreachable goal so it extends for the whole time limit
-  k candidates     time to an exact plan for k = 1, 2, 4, 8 over seeded cluttered scenes: the tree uses the
+  k candidates     time to an exact plan for each k (--ks) over seeded cluttered scenes: the tree uses the
                    kinematic follow-the-leader rope, gated by "reliable = the predicted rope stays 3 cm off
                    obstacles", while the learned networks run on the same batches so every call costs what
                    it costs in a real plan
@@ -178,9 +178,9 @@ def main() -> int:
     p.add_argument("--models", type=Path, help="models directory (default: data/models/<task> if present)")
     p.add_argument("--seconds", type=float, default=3.0, help="planning time per extension-rate measurement")
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--scenes", type=int, default=8, help="scenes for the k-candidates time-to-plan test")
-    p.add_argument("--limit", type=float, default=8.0, help="planning time limit per scene (s)")
-    p.add_argument("--ks", type=int, nargs="+", default=[1, 2, 4, 8], help="k values of the time-to-plan test")
+    p.add_argument("--scenes", type=int, default=16, help="scenes for the k-candidates time-to-plan test (0: skip)")
+    p.add_argument("--limit", type=float, default=6.0, help="planning time limit per scene (s)")
+    p.add_argument("--ks", type=int, nargs="+", default=[1, 4], help="k values of the time-to-plan test")
     p.add_argument("--json", type=Path, help="also write the figures here")
     args = p.parse_args()
     torch.set_num_threads(1)
@@ -215,7 +215,7 @@ def main() -> int:
     print(f"gated extension / bare forward (k=1): {fig['gated_k1_over_forward']:.2f}x (target <= 2x); "
           f"/ dynamics alone: {fig['gated_k1_us_per_ext'] / fig['dynamics_b1_us']:.2f}x")
     seeds = list(range(args.scenes))
-    for k in args.ks:
+    for k in args.ks if seeds else []:
         times = np.array(time_to_plan(task, dyn, clf, k, seeds, args.limit))
         fig[f"plan_k{k}_median_s"] = float(np.median(times))
         fig[f"plan_k{k}_mean_s"] = float(times.mean())

@@ -32,6 +32,8 @@ class ClearanceMap:
         n_path = max(2, int(np.ceil(max_len * np.sqrt(3.0) / path_resolution)) + 1)
         self._u = np.linspace(0.0, 1.0, n_path)[None, None, :, None]  # path fractions [1, 1, P, 1]
         lo, hi = task.workspace
+        self._lo_flat = np.tile(lo - 1e-9, task.n_grippers)
+        self._hi_flat = np.tile(hi + 1e-9, task.n_grippers)
         self.lo = lo - resolution
         self.shape = np.maximum(1, np.ceil((hi - lo) / resolution).astype(int) + 3)
         self.resolution = resolution
@@ -102,20 +104,24 @@ class ClearanceMap:
     def constraints_ok(self, targets: np.ndarray) -> np.ndarray:
         """[K, G, 3] -> [K] the task's constraints; vectorised when the task keeps the base workspace rule."""
         if type(self.task).constraints_ok is Task.constraints_ok:
-            lo, hi = self.task.workspace
-            return np.all((targets >= lo - 1e-9) & (targets <= hi + 1e-9), axis=(1, 2))
+            flat = targets.reshape(len(targets), -1)
+            return ((flat >= self._lo_flat) & (flat <= self._hi_flat)).all(axis=1)
         return np.array([self.task.constraints_ok(t) for t in targets], dtype=bool)
 
     def actions_valid(self, state: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Validity [K] of clipped actions [K, A] from `state` [S] (constraints at the target, swept path clear)."""
+        return self.check(state, actions)[0]
+
+    def check(self, state: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """-> (validity [K], gripper targets [K, G, 3]) of clipped actions [K, A] from `state` [S]."""
         start = self.task.grippers(state)  # [G, 3]
         targets = self.gripper_targets(state, actions)  # [K, G, 3]
         ok = self.constraints_ok(targets)
         if not self.primitives or not ok.any():
-            return ok
+            return ok, targets
         keep = np.flatnonzero(ok)
         moves = targets[keep] - start[None]  # [k, G, 3]
         paths = start[None, :, None] + self._u * moves[:, :, None]  # [k, G, P, 3]
         blocked = self.points_blocked(paths.reshape(-1, 3)).reshape(paths.shape[:3])
         ok[keep[blocked.any(axis=(1, 2))]] = False
-        return ok
+        return ok, targets

@@ -19,7 +19,9 @@ class PlannerConfig:
     accept_threshold: float = 0.5  # a transition is rejected when p(reliable) <= this
     max_consecutive_rejections: int = 32  # "not progressing" after this many rejected extensions in a row
     goal_bias: float = 0.05
-    candidates_per_extension: int = 4  # k controls evaluated in one batched model call per extension
+    # k controls evaluated in one batched model call per extension; measured slower than k = 1 to a plan
+    # (docs/performance.md), kept as an option
+    candidates_per_extension: int = 1
     min_control_steps: int = 1  # one OMPL control lasts this many task actions ...
     max_control_steps: int = 1  # ... up to this many (candidates > 1 needs max_control_steps == 1)
     attempt_time_s: float = 60.0  # planning time limit of one attempt (also capped by the budget left)

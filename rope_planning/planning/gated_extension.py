@@ -77,10 +77,9 @@ class GatedExtender:
             return np.array(mean, dtype=float), np.asarray(disagreement, dtype=float)
         return np.array(self.dynamics.predict(states, actions, self.obstacles), dtype=float), None
 
-    def exact_grippers(self, state: np.ndarray, actions: np.ndarray, predicted: np.ndarray) -> np.ndarray:
-        """Grippers are position-controlled: they end exactly at their targets, whatever the model says."""
-        predicted[:, : 3 * self.task.n_grippers] = self.clearance.gripper_targets(state, actions).reshape(
-            len(actions), -1)
+    def exact_grippers(self, predicted: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """Grippers are position-controlled: they end exactly at their targets [K, G, 3], whatever the model says."""
+        predicted[:, : 3 * self.task.n_grippers] = targets.reshape(len(targets), -1)
         return predicted
 
     def rollout(self, start: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -88,7 +87,7 @@ class GatedExtender:
         states = [np.asarray(start, dtype=float)]
         for a in actions:
             pred, _ = self.predict(states[-1][None], a[None])
-            states.append(self.exact_grippers(states[-1], a[None], pred)[0])
+            states.append(self.exact_grippers(pred, self.clearance.gripper_targets(states[-1], a[None]))[0])
         return np.stack(states)
 
     def extend(self, state: np.ndarray, action: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
@@ -97,14 +96,15 @@ class GatedExtender:
         st.extensions += 1
         cands = self.candidate_actions(action)
         first = cands[0]
-        cands = cands[self.clearance.actions_valid(state, cands)]
+        valid, targets = self.clearance.check(state, cands)
+        cands, targets = cands[valid], targets[valid]
         if not len(cands):
             st.invalid += 1
             return None, first
         states = np.broadcast_to(state, (len(cands), state.shape[0]))
         st.candidates += len(cands)
         pred, disagreement = self.predict(np.ascontiguousarray(states), cands)
-        pred = self.exact_grippers(state, cands, pred)
+        pred = self.exact_grippers(pred, targets)
         sane = np.all(np.isfinite(pred) & (pred >= self.state_low) & (pred <= self.state_high), axis=1)
         if not sane.any():
             st.invalid += 1
