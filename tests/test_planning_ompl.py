@@ -7,7 +7,7 @@ from rope_planning.planning import PlannerConfig
 from rope_planning.planning.kinematic_models import ConstantClassifier, FollowTheLeaderDynamics
 from rope_planning.planning.ompl_planner import OmplPlanner
 from rope_planning.planning.plan_result import rollout
-from rope_planning.planning.transition_gates import AcceptAll, ClassifierGate, CollisionGate
+from rope_planning.planning.transition_gates import AcceptAll, ClassifierGate, CollisionGate, EnsembleGate
 from rope_planning.scenes import generate_scene
 from rope_planning.tasks import make_task
 
@@ -78,6 +78,14 @@ def test_collision_gate_rejects_penetrating_predictions():
     inside[3:6] = [ob.pos[0], ob.pos[1], task.rope.radius]
     ok = gate.accept(np.stack([scene.start, scene.start]), np.zeros((2, 2)), np.stack([scene.start, inside]), None)
     assert ok.tolist() == [True, False]
+
+
+def test_ensemble_gate_rejects_disagreement_above_threshold():
+    gate = EnsembleGate(threshold=1e-3)
+    x = np.zeros((3, 33))
+    assert gate.accept(x, np.zeros((3, 2)), x, np.array([0.0, 1e-3, 2e-3])).tolist() == [True, True, False]
+    with pytest.raises(ValueError):
+        gate.accept(x, np.zeros((3, 2)), x, None)
 
 
 @pytest.mark.parametrize("k", [1, 4])

@@ -114,3 +114,18 @@ def test_bad_input_is_refused_before_planning(dragging):
     start[:2] = ob.pos[:2]
     with pytest.raises(RopePlanningError, match="start state in collision"):
         run_trial(task, scene.__class__(**{**scene.__dict__, "start": start}), "no-classifier", models)
+
+
+@pytest.mark.slow
+def test_shipped_models_solve_the_demo_dragging_scene():
+    from rope_planning.cli.demo_cmd import demo_scene_path
+    from rope_planning.models import default_models_dir, load_model_bundle
+    from rope_planning.scenes import Scene
+
+    directory = default_models_dir("dragging")
+    if not directory.is_dir():
+        pytest.skip(f"no shipped models in {directory}")
+    scene = Scene.load(demo_scene_path("dragging"))
+    task = scene.make_task()
+    record = run_trial(task, scene, "classifier+recovery", load_model_bundle(directory, task), budget_s=60, seed=0)
+    assert record.success, record.to_dict()
