@@ -6,7 +6,8 @@
 Every step is a `rope-planning` command, printed before it runs, so the run can be repeated by
 hand. Datasets and full run directories go to `--work` (default runs/models/<task>); the chosen
 runs are copied to data/models/<task>/ (dynamics, full_dynamics, classifier, recovery) with
-`figures.json`: dataset sizes, wall-clock time of every step and every evaluation figure.
+`figures.json` (dataset sizes, wall-clock time of every step, every evaluation figure) and
+`figures.md` (the same as the tables of docs/models.md).
 Collection resumes, so an interrupted build can be restarted with the same command.
 """
 
@@ -40,6 +41,49 @@ def choose_classifier(figures: dict[str, dict]) -> str:
     if fast:
         return max(fast, key=lambda k: figures[k]["classifier"]["auroc"])
     return min(figures, key=lambda k: figures[k]["seconds_per_query_batch1"])
+
+
+def _f(v: object, digits: int = 3) -> str:
+    return f"{v:.{digits}f}" if isinstance(v, float) else "-" if v is None else str(v)
+
+
+def markdown_summary(summary: dict) -> str:
+    """The figures as the markdown tables of docs/models.md."""
+    fig, sec = summary["figures"], summary["seconds"]
+    free, clut = summary["datasets"]["free"], summary["datasets"]["cluttered"]
+    lines = [f"### {summary['task']}", "",
+             f"Datasets: {free[0]} free trajectories x {free[1]} steps, {clut[0]} cluttered x {clut[1]} steps "
+             f"(collection {sec['collect_free']} s + {sec['collect_cluttered']} s). Shipped checkpoints "
+             f"{summary['checkpoint_mb']} MB; classifier shipped: `{summary['chosen_classifier']}`.", "",
+             "| dynamics | train (s) | 1-step (m) | 10-step (m) | zero motion (m) | constrained 1-step (m) | NLL "
+             "| within 1 / 2 sigma | OOD AUROC |", "|---|---|---|---|---|---|---|---|---|"]
+    for name in ("dynamics", "full_dynamics"):
+        d = fig[name]
+        lines.append(f"| {name} | {sec['train_' + name]} | {_f(d['error_1step_m'], 4)} "
+                     f"| {_f(d['error_multistep_m'], 4)} | {_f(d['zero_motion_error_1step_m'], 4)} "
+                     f"| {_f(d.get('constrained_error_1step_m'), 4)} "
+                     f"| {_f(d.get('nll'), 2)} | {_f(d.get('within_1sigma'), 2)} / {_f(d.get('within_2sigma'), 2)} "
+                     f"| {_f(d.get('ood_auroc'))} |")
+    lines += ["", "| classifier / baseline | accuracy | balanced acc. | precision | recall | AUROC | ECE "
+                  "| batch 1 (ms) | batch 256 (ms/query) |", "|---|---|---|---|---|---|---|---|---|"]
+    for name in (k for k in fig if k.startswith("classifier")):
+        c = fig[name]
+        rows = {f"{name} ({c['encoder']}, train {sec['train_' + name]} s)": c["classifier"]}
+        if name == "classifier":
+            rows.update(c["baselines"])
+        for label, m in rows.items():
+            cost = "| |"
+            if m is c["classifier"]:
+                cost = f"| {_f(1e3 * c['seconds_per_query_batch1'])} | {_f(1e3 * c['seconds_per_query_batch256'], 4)}"
+            lines.append(f"| {label} | {_f(m['accuracy'])} | {_f(m['balanced_accuracy'])} | {_f(m['precision'])} "
+                         f"| {_f(m['recall'])} | {_f(m.get('auroc'))} | {_f(m.get('ece'))} {cost} |")
+    r = fig["recovery"]
+    lines += ["", f"Recovery (train {sec['train_recovery']} s): {r['stuck_states']} held-out stuck states "
+                  f"({100 * r['stuck_fraction']:.1f} % of states), {r['evaluated_states']} simulated: escaped in one "
+                  f"action {_f(r['escape_rate_network'], 2)} with the network's choice vs "
+                  f"{_f(r['escape_rate_random'], 2)} with a random valid action; AUROC of the predicted probability "
+                  f"for target > 0: {_f(r['target_auroc'], 2)}.", ""]
+    return "\n".join(lines)
 
 
 def main() -> int:
@@ -110,8 +154,10 @@ def main() -> int:
                "chosen_classifier": chosen, "checkpoint_mb": round(size_mb, 2), "seconds": seconds,
                "figures": figures}
     (out / "figures.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
+    (out / "figures.md").write_text(markdown_summary(summary))
     print(json.dumps({k: v for k, v in summary.items() if k != "figures"}, indent=1))
-    print(f"shipped {', '.join(ship)} ({size_mb:.2f} MB) to {out}; figures in {out / 'figures.json'}")
+    print(markdown_summary(summary))
+    print(f"shipped {', '.join(ship)} ({size_mb:.2f} MB) to {out}; figures in {out}/figures.json and figures.md")
     return 0
 
 
