@@ -6,7 +6,7 @@ import torch
 
 from rope_planning.geometry import Obstacle
 from rope_planning.models.config import ConfigError, load_config
-from rope_planning.models.dynamics import DynamicsNet, LearnedDynamics
+from rope_planning.models.dynamics import DynamicsNet, LearnedDynamics, rollout
 from rope_planning.models.dynamics_evaluation import evaluate_dynamics
 from rope_planning.models.dynamics_training import train_dynamics
 from rope_planning.models.interfaces import DynamicsModel
@@ -120,3 +120,17 @@ def test_config_refuses_unknown_keys_and_values():
         load_config("dynamics", "no_such_preset")
     assert load_config("dynamics", overrides=["train.horizon=7"]).train.horizon == 7
     assert isinstance(LearnedDynamics(make_task("dual"), load_config("dynamics")).net, DynamicsNet)
+
+
+def test_fast_inference_equals_training_rollout_and_follows_weight_changes(ensemble, free):
+    s, a = free.states[:, 0], free.actions[:, 0]
+    fast, _ = ensemble.samples(s, a)
+    with torch.no_grad():
+        slow, _ = rollout(ensemble.net, ensemble.frame, torch.from_numpy(s), torch.from_numpy(a)[:, None])
+    np.testing.assert_allclose(fast, slow[:, :, 0].numpy(), atol=1e-5)
+    with torch.no_grad():
+        ensemble.net.mlp.biases[-1].add_(0.5)  # in-place change: the folded weights must be rebuilt
+    moved, _ = ensemble.samples(s, a)
+    with torch.no_grad():
+        ensemble.net.mlp.biases[-1].sub_(0.5)
+    assert np.abs(moved - fast).max() > 1e-3

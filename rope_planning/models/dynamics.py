@@ -93,6 +93,39 @@ class DynamicsNet(nn.Module):
         delta = self.out_norm.inverse(out)
         return (x + delta if self.config.residual else delta), log_var
 
+    def folded_layers(self) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """Inference weights with both normalisations folded into the first and last layer:
+        z = x W' + b' on raw inputs gives the un-normalised output (delta or next state) directly.
+        Cached until any parameter or buffer changes (torch's in-place version counters)."""
+        if not hasattr(self, "_tracked"):  # same tensor objects for life: load_state_dict copies in place
+            self._tracked = [*self.parameters(), *self.buffers()]
+        key = tuple(t._version for t in self._tracked)
+        if getattr(self, "_folded_key", None) != key:
+            with torch.no_grad():
+                layers = [(w.clone(), b.clone()) for w, b in self.mlp._layers]
+                w0, b0 = layers[0]
+                std, mean = self.in_norm.std, self.in_norm.mean
+                layers[0] = (w0 / std[None, :, None], b0 - ((mean / std) @ w0)[:, None, :])
+                wl, bl = layers[-1]
+                layers[-1] = (wl * self.out_norm.std, bl * self.out_norm.std + self.out_norm.mean)
+            self._folded, self._folded_key = layers, key
+        return self._folded
+
+    def fast_forward(self, x: np.ndarray, u: np.ndarray, env: np.ndarray | None = None) -> np.ndarray:
+        """Inference for deterministic and ensemble variants: model-frame x [B, D], u [B, A],
+        env [B, E] -> next x [K, B, D] (same values as `forward`, fewer operations at batch 1)."""
+        parts = [x, u] + ([env] if env is not None else [])
+        layers = self.folded_layers()
+        h = torch.from_numpy(np.concatenate(parts, axis=1).astype(np.float32, copy=False))
+        h = h.expand(layers[0][0].shape[0], *h.shape)
+        last = len(layers) - 1
+        for i, (w, b) in enumerate(layers):
+            h = torch.baddbmm(b, h, w)
+            if i < last:
+                h = torch.relu(h)
+        out = h.numpy()
+        return x + out if self.config.residual else out
+
     @property
     def samples(self) -> int:
         """Parallel predictions per query: ensemble members or MC-dropout samples."""
@@ -172,6 +205,12 @@ class LearnedDynamics:
                 ) -> tuple[np.ndarray, np.ndarray | None]:
         """-> (K sampled next states [K, B, S], aleatoric variance [K, B, S] in m^2 or None)."""
         states, actions = self._check(states, actions)
+        if self.config.variant in ("deterministic", "ensemble"):
+            local, origin = to_local(self.task, states)
+            env_fn = self.env_fn(obstacles if obstacles is not None else [])
+            env = env_fn(0, states) if env_fn is not None else None
+            nxt = self.net.fast_forward(local, actions, env)
+            return from_local(self.task, nxt, np.broadcast_to(origin, nxt.shape[:-1] + (3,))), None
         self.net.mlp.mc_dropout = self.config.variant == "dropout"
         try:
             env_fn = self.env_fn(obstacles if obstacles is not None else [])
