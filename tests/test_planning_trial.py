@@ -85,6 +85,15 @@ def test_other_methods_run(method):
     assert record.final_distance < record.initial_distance
 
 
+def test_attempts_leave_budget_for_execution():
+    from rope_planning.planning.trial import attempt_limit
+
+    config = PlannerConfig(attempt_time_s=60.0, execution_reserve_s=2.0)
+    assert attempt_limit(config, 180.0) == 60.0
+    assert attempt_limit(config, 40.0) == 38.0
+    assert attempt_limit(config, 3.0) == 1.5
+
+
 def test_method_registry():
     assert method_names()[:2] == ["classifier+recovery", "classifier"]
     assert {"no-classifier", "full-dynamics", "ensemble-gating", "collision-checking", "mppi",

@@ -25,6 +25,7 @@ class PlannerConfig:
     min_control_steps: int = 1  # one OMPL control lasts this many task actions ...
     max_control_steps: int = 1  # ... up to this many (candidates > 1 needs max_control_steps == 1)
     attempt_time_s: float = 60.0  # planning time limit of one attempt (also capped by the budget left)
+    execution_reserve_s: float = 2.0  # budget an attempt leaves for executing its plan (about 10 ms/action)
     rope_bounds_margin: float | None = None  # rope-point state bounds = workspace +- this (None: rope length)
     # distance metric weight of the rope points relative to the gripper(s); OMPL uses plain Euclidean
     # distance, so the planner works in coordinates scaled by these weights

@@ -103,6 +103,14 @@ class TrialTrace:
     executed_states: list[np.ndarray] = field(default_factory=list)
 
 
+def attempt_limit(config: PlannerConfig, remaining: float) -> float:
+    """Planning time (s) of the next attempt: `attempt_time_s`, leaving `execution_reserve_s` of the
+    `remaining` budget to execute the plan (half of what is left once that is short)."""
+    if remaining > 2 * config.execution_reserve_s:
+        return min(config.attempt_time_s, remaining - config.execution_reserve_s)
+    return min(config.attempt_time_s, 0.5 * remaining)
+
+
 def run_trial(task: Task, scene: Scene, method: str, models: Any, budget_s: float = 180.0, seed: int = 0,
               config: PlannerConfig | None = None, progress: Callable[[str], None] | None = None,
               trace: TrialTrace | None = None, scene_file: str | None = None) -> TrialRecord:
@@ -157,7 +165,7 @@ def run_trial(task: Task, scene: Scene, method: str, models: Any, budget_s: floa
             record.stop_reason = "max_replans"
             break
         started = elapsed()
-        result = planner.plan(state, min(config.attempt_time_s, remaining), seed=seed + len(record.attempts))
+        result = planner.plan(state, attempt_limit(config, remaining), seed=seed + len(record.attempts))
         record.planning_time += result.planning_time
         if trace is not None:
             trace.tree_edges.append(result.tree_edges if result.tree_edges is not None else np.zeros((0, 2, 3)))
