@@ -88,6 +88,12 @@ class LearnedClassifier:
         return self.task.name
 
     @property
+    def needs_disagreement(self) -> bool:
+        """Whether `p_reliable` uses the dynamics disagreement: callers that already have it (from
+        `predict_with_uncertainty`) should pass it, else the classifier calls its dynamics again."""
+        return self.config.use_disagreement
+
+    @property
     def vector_dim(self) -> int:
         s, a, p = self.task.state_dim, self.task.action_dim, self.task.n_grippers + self.task.n_points
         env = 2 * p * (4 if self.config.sdf_gradient else 1) if self.config.encoder == "sdf" else 0
