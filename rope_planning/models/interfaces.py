@@ -40,7 +40,10 @@ class ReliabilityClassifier(Protocol):
 
     def p_reliable(self, states: np.ndarray, actions: np.ndarray, predicted: np.ndarray,
                    obstacles: list[Obstacle]) -> np.ndarray:
-        """[B, S] current, [B, A] action, [B, S] predicted next, scene obstacles -> [B] in [0, 1]."""
+        """[B, S] current, [B, A] action, [B, S] predicted next, scene obstacles -> [B] in [0, 1].
+
+        `LearnedClassifier` also takes `disagreement=[B]` (the dynamics' disagreement, m^2) when its
+        `needs_disagreement` is true; without it the classifier computes it with its own dynamics."""
         ...
 
 
