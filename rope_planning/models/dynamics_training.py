@@ -6,6 +6,7 @@ network on plain vector systems (the linear test system) with the identity frame
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +20,9 @@ from rope_planning.models.dynamics import DynamicsNet, Frame, IdentityFrame, Lea
 from rope_planning.models.features import per_sample_obstacles, points, sdf_features
 from rope_planning.models.training import FitResult, fit, prepare_run_dir
 from rope_planning.models.trajectories import TrajectorySet, split_indices, window_scene_index, windows
+
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -88,6 +92,9 @@ def train_dynamics(data: TrajectorySet, config: DynamicsConfig, out: str | Path 
     """Train on `data` (trajectory-level validation split); with `out`, write the run directory
     (`sources`, e.g. the dataset path, are recorded in its config.yaml)."""
     torch.manual_seed(config.train.seed)
+    if config.env_features and not data.constrained:
+        log.warning("training an environment-conditioned model on data without obstacles: its obstacle "
+                    "inputs are constant (train full dynamics on cluttered data)")
     model = LearnedDynamics(data.task, config, data.dataset_id)
     train_idx, val_idx = split_indices(len(data), config.train.val_fraction, config.train.seed)
     train, val = data.subset(train_idx), data.subset(val_idx)
