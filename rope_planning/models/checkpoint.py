@@ -74,6 +74,7 @@ def save_checkpoint(path: str | Path, kind: str, tensors: dict[str, torch.Tensor
     meta["sha256"] = _digest(meta, tensors)
     tmp = p.with_name(p.name + ".tmp")
     save_file(tensors, str(tmp), metadata={META_KEY: json.dumps(meta)})
+    tmp.chmod(0o644)  # safetensors creates the file owner-only; checkpoints are meant to be shared
     tmp.replace(p)
     return p
 

@@ -66,6 +66,3 @@ class Normalizer(nn.Module):
     def inverse(self, z: torch.Tensor) -> torch.Tensor:
         return z * self.std + self.mean
 
-
-def count_parameters(module: nn.Module) -> int:
-    return sum(p.numel() for p in module.parameters())
