@@ -129,9 +129,14 @@ def test_recovery_trains_and_evaluates(tmp_path):
     task = make_task("dragging")
     data = simulate_trajectories(task, "free", 8, 4, seed=6)  # grippers near x = 0: stuck on one side
     model, result, stats = train_recovery(ZeroMotion(), GripperSide(), data,
-                                          load_config("recovery", overrides=TINY + ["n_samples=8"]), tmp_path / "rec",
+                                          load_config("recovery", overrides=TINY + ["n_samples=8", "extra_actions=0"]),
+                                          tmp_path / "rec",
                                           progress=False)
     assert isinstance(model, RecoveryModel) and stats["train_examples"] >= 2
+    _, _, more = train_recovery(ZeroMotion(), GripperSide(), data,
+                                load_config("recovery", overrides=TINY + ["n_samples=8", "extra_actions=2"]),
+                                progress=False)
+    assert stats["examples"] < more["examples"] <= 3 * stats["examples"]  # simulated actions added
     figs = evaluate_recovery(model, ZeroMotion(), GripperSide(), data, max_states=3)
     for key in ("escape_rate_network", "escape_rate_random"):
         assert np.isnan(figs[key]) or 0.0 <= figs[key] <= 1.0

@@ -113,6 +113,7 @@ class RecoveryConfig:
     positive_weight: float | None = None  # None = n_negative / n_positive
     max_trajectories: int = 0  # label only the first N trajectories (about 12 ms per state); 0 = all
     stuck_threshold: float = 0.0  # states with recovery probability <= this are "stuck" (reference: 0)
+    extra_actions: int = 0  # per stuck state, this many more simulated random actions as examples
     train: TrainConfig = field(default_factory=lambda: TrainConfig(val_fraction=0.2))
 
 

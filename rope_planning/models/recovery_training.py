@@ -37,9 +37,11 @@ class RecoveryExamples:
 
 
 def recovery_examples(dynamics: Any, classifier: Any, data: TrajectorySet, n_samples: int, seed: int,
-                      stuck_threshold: float = 0.0, progress: bool = False) -> RecoveryExamples:
+                      stuck_threshold: float = 0.0, extra_actions: int = 0, progress: bool = False
+                      ) -> RecoveryExamples:
     """Label every state of `data` with its recovery probability; examples start in stuck states
-    (probability <= `stuck_threshold`)."""
+    (probability <= `stuck_threshold`): the data's action from there, and `extra_actions` more
+    valid random actions executed in the simulator, each with the probability of its next state."""
     rng = np.random.default_rng(seed)
     worlds = WorldCache()
     m, t1 = data.states.shape[:2]
@@ -49,8 +51,37 @@ def recovery_examples(dynamics: Any, classifier: Any, data: TrajectorySet, n_sam
         prob[i] = true_recovery_probability(dynamics, classifier, data.task, data.states[i], obs, rng,
                                             n_samples, worlds)
     traj, step = np.nonzero(prob[:, :-1] <= stuck_threshold)
-    return RecoveryExamples(data.states[traj, step], data.actions[traj, step], prob[traj, step + 1], traj,
-                            [data.scenes[i].obstacles for i in traj], prob)
+    ex = RecoveryExamples(data.states[traj, step], data.actions[traj, step], prob[traj, step + 1], traj,
+                          [data.scenes[i].obstacles for i in traj], prob)
+    if extra_actions and len(ex):
+        ex = _with_simulated_actions(ex, dynamics, classifier, data, extra_actions, n_samples, rng, worlds)
+    return ex
+
+
+def _with_simulated_actions(ex: RecoveryExamples, dynamics: Any, classifier: Any, data: TrajectorySet, k: int,
+                            n_samples: int, rng: np.random.Generator, worlds: WorldCache) -> RecoveryExamples:
+    task = data.task
+    envs: dict[int, RopeEnv] = {}
+    states, actions, nexts, trajs = [], [], [], []
+    for s, ti in zip(ex.states, ex.trajectory):
+        scene = data.scenes[ti]
+        env = envs.setdefault(int(ti), RopeEnv(task, scene))
+        for a in sample_valid_actions(task, s.astype(float), rng, k, worlds(scene.obstacles)):
+            env.set_state(s.astype(float))
+            nxt, _, _, _, info = env.step(a)
+            if info["stable"]:
+                states.append(s)
+                actions.append(a)
+                nexts.append(nxt)
+                trajs.append(ti)
+    if not states:
+        return ex
+    obs = [data.scenes[t].obstacles for t in trajs]
+    target = true_recovery_probability(dynamics, classifier, task, np.asarray(nexts), obs, rng, n_samples, worlds)
+    return RecoveryExamples(np.concatenate([ex.states, np.asarray(states, np.float32)]),
+                            np.concatenate([ex.actions, np.asarray(actions, np.float32)]),
+                            np.concatenate([ex.target, target]), np.concatenate([ex.trajectory, trajs]),
+                            ex.obstacles + obs, ex.state_probability)
 
 
 def weighted_bce(model: LearnedRecovery, x: torch.Tensor, y: torch.Tensor, pos_weight: float) -> Any:
@@ -70,7 +101,7 @@ def train_recovery(dynamics: Any, classifier: Any, data: TrajectorySet, config: 
     if config.max_trajectories and len(data) > config.max_trajectories:
         data = data.subset(np.arange(config.max_trajectories))
     ex = recovery_examples(dynamics, classifier, data, config.n_samples, config.train.seed,
-                           config.stuck_threshold, progress)
+                           config.stuck_threshold, config.extra_actions, progress)
     train_traj, val_traj = split_indices(len(data), config.train.val_fraction, config.train.seed)
     tr = np.isin(ex.trajectory, train_traj)
     if tr.sum() < 2:
