@@ -6,7 +6,8 @@ A gripper action is valid when the task's constraints hold at the target and a s
 signed distance is precomputed on a grid over the workspace; since a signed distance is 1-Lipschitz,
 a cell centre farther than radius + half a cell diagonal from every obstacle proves the whole cell
 free, one nearer than radius - half diagonal proves it blocked, and only the few points in cells in
-between are checked exactly, against only the primitives that can reach them.
+between are checked exactly, against only the primitives that can reach them. A move shorter than the
+start cell's clearance (minus the radius) needs no path check at all.
 """
 
 from __future__ import annotations
@@ -46,14 +47,17 @@ class ClearanceMap:
         # per cell: bit j set when primitive j may come within `radius` of a point of the cell
         self.near = np.zeros(self.shape, dtype=np.int64)
         self.blocked = np.zeros(self.shape, dtype=bool)
+        # per cell: a lower bound (m) on the signed distance of every point of the cell
+        self.min_distance = np.full(self.shape, np.inf, dtype=np.float32)
+        self.half_diag = 0.5 * resolution * np.sqrt(3.0)
         if self.primitives:
             axes = [self.lo[i] + (np.arange(self.shape[i]) + 0.5) * resolution for i in range(3)]
             centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
-            half_diag = 0.5 * resolution * np.sqrt(3.0)
             for j, prim in enumerate(self.primitives):
                 d = primitive_sdf(centres, prim)
-                self.blocked |= d < self.radius - half_diag
-                self.near[d <= self.radius + half_diag] |= 1 << j
+                self.blocked |= d < self.radius - self.half_diag
+                self.near[d <= self.radius + self.half_diag] |= 1 << j
+                np.minimum(self.min_distance, d - self.half_diag, out=self.min_distance)
 
     def points_blocked(self, points: np.ndarray) -> np.ndarray:
         """[N, 3] -> [N] bool: a gripper sphere centred there touches an obstacle."""
@@ -121,6 +125,14 @@ class ClearanceMap:
             return ok, targets
         keep = np.flatnonzero(ok)
         moves = targets[keep] - start[None]  # [k, G, 3]
+        # a move shorter than the start's clearance minus the sphere radius cannot touch anything
+        idx = np.floor((start - self.lo) / self.resolution).astype(int)
+        if np.all((idx >= 0) & (idx < self.shape)):
+            room = self.min_distance[idx[:, 0], idx[:, 1], idx[:, 2]] - self.radius  # [G]
+            near = ~np.all(np.linalg.norm(moves, axis=-1) < room, axis=1)
+            keep, moves = keep[near], moves[near]
+            if not len(keep):
+                return ok, targets
         paths = start[None, :, None] + self._u * moves[:, :, None]  # [k, G, P, 3]
         blocked = self.points_blocked(paths.reshape(-1, 3)).reshape(paths.shape[:3])
         ok[keep[blocked.any(axis=(1, 2))]] = False
