@@ -61,7 +61,7 @@ def _trial(entry: dict[str, Any], where: str) -> Trial:
         return Trial(
             scene=str(entry.get("scene", record.get("scene"))),
             method=str(entry.get("method", record["method"])),
-            final_distance=float(record["final_distance"]),
+            final_distance=float("inf") if record["final_distance"] is None else float(record["final_distance"]),
             time_s=float(time_s),
             attempts=_count(record.get("n_attempts", record.get("attempts", 0))),
             recoveries=_count(record.get("n_recoveries", record.get("recoveries", 0))),

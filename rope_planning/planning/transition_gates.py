@@ -41,17 +41,22 @@ class ClassifierGate:
     """Accept when the reliability classifier's p(reliable) is above `threshold` (reference: 0.5)."""
 
     name = "classifier"
-    needs_uncertainty = False
 
     def __init__(self, classifier: ReliabilityClassifier, obstacles: list[Obstacle], threshold: float = 0.5):
         self.classifier = classifier
         self.obstacles = list(obstacles)
         self.threshold = threshold
+        # A classifier fed the ensemble spread gets it from the prediction the planner makes anyway,
+        # instead of running the dynamics a second time.
+        self.needs_uncertainty = bool(getattr(classifier, "needs_disagreement", False))
 
     def accept(self, states: np.ndarray, actions: np.ndarray, predicted: np.ndarray,
                disagreement: np.ndarray | None) -> np.ndarray:
-        p = np.asarray(self.classifier.p_reliable(states, actions, predicted, self.obstacles))
-        return p > self.threshold
+        if self.needs_uncertainty:
+            p = self.classifier.p_reliable(states, actions, predicted, self.obstacles, disagreement=disagreement)
+        else:
+            p = self.classifier.p_reliable(states, actions, predicted, self.obstacles)
+        return np.asarray(p) > self.threshold
 
 
 class EnsembleGate:

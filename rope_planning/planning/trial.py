@@ -7,6 +7,7 @@ The budget counts wall time of planning, simulation and recovery together (secon
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -49,6 +50,9 @@ class RecoveryEvent:
     distance_after: float  # m
 
 
+_DISTANCES = ("initial_distance", "final_distance")  # m; null in JSON when the rope was lost
+
+
 @dataclass
 class TrialRecord:
     method: str
@@ -83,11 +87,15 @@ class TrialRecord:
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["n_attempts"], d["n_recoveries"] = self.n_attempts, self.n_recoveries
+        for key in _DISTANCES:  # standard JSON has no Infinity/NaN: a lost rope is null
+            if not math.isfinite(d[key]):
+                d[key] = None
         return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrialRecord:
         d = {k: v for k, v in d.items() if k not in ("n_attempts", "n_recoveries")}
+        d |= {k: float("inf") for k in _DISTANCES if d.get(k) is None}
         d["attempts"] = [PlanningAttempt(**a) for a in d.get("attempts", [])]
         d["recoveries"] = [RecoveryEvent(**r) for r in d.get("recoveries", [])]
         return cls(**d)
