@@ -1,0 +1,161 @@
+config:
+  kind: classifier
+  encoder: sdf
+  hidden:
+  - 128
+  - 128
+  threshold: null
+  start_threshold: null
+  use_disagreement: true
+  sdf_gradient: false
+  grid_shape: null
+  grid_resolution: null
+  conv_channels:
+  - 8
+  - 16
+  label_horizon: 3
+  max_examples: 0
+  downsample: false
+  dropout: 0.0
+  train:
+    horizon: 5
+    lr: 0.001
+    batch_size: 64
+    max_epochs: 60
+    patience: 8
+    val_fraction: 0.2
+    weight_decay: 0.0
+    seed: 0
+    max_minutes: 3.0
+    grad_clip: 10.0
+dataset_id: 882bab929f8d6f96
+task: dual
+threshold: 0.04
+labelled: 21261
+positive_fraction: 0.4966370349466159
+train_examples: 16965
+val_examples: 4296
+dynamics_dataset_id: fd65fe2d258c1eb5
+data: /work/main/runs/build/dual/cluttered
+dynamics: /work/main/runs/build/dual/runs/dynamics
+val_trajectories:
+- 5
+- 12
+- 18
+- 20
+- 26
+- 36
+- 41
+- 45
+- 46
+- 54
+- 56
+- 58
+- 63
+- 68
+- 69
+- 77
+- 81
+- 85
+- 89
+- 92
+- 93
+- 94
+- 98
+- 101
+- 103
+- 109
+- 111
+- 123
+- 127
+- 140
+- 142
+- 145
+- 153
+- 160
+- 161
+- 162
+- 164
+- 165
+- 177
+- 195
+- 198
+- 205
+- 207
+- 212
+- 227
+- 229
+- 232
+- 244
+- 246
+- 251
+- 254
+- 262
+- 274
+- 278
+- 284
+- 291
+- 292
+- 294
+- 295
+- 296
+- 298
+- 304
+- 312
+- 321
+- 327
+- 332
+- 334
+- 343
+- 353
+- 358
+- 363
+- 365
+- 370
+- 375
+- 386
+- 389
+- 395
+- 400
+- 404
+- 422
+- 432
+- 438
+- 440
+- 442
+- 448
+- 453
+- 459
+- 460
+- 463
+- 467
+- 473
+- 476
+- 477
+- 479
+- 485
+- 502
+- 505
+- 506
+- 509
+- 512
+- 513
+- 519
+- 524
+- 525
+- 526
+- 528
+- 529
+- 531
+- 533
+- 541
+- 562
+- 564
+- 565
+- 576
+- 580
+- 583
+- 584
+- 590
+- 594
+- 597

@@ -1,0 +1,119 @@
+config:
+  kind: dynamics
+  variant: deterministic
+  residual: true
+  hidden:
+  - 256
+  - 256
+  ensemble_size: 4
+  dropout: 0.0
+  env_features: true
+  min_log_var: -14.0
+  max_log_var: 2.0
+  train:
+    horizon: 5
+    lr: 0.001
+    batch_size: 64
+    max_epochs: 200
+    patience: 10
+    val_fraction: 0.15
+    weight_decay: 0.0
+    seed: 0
+    max_minutes: 3.0
+    grad_clip: 10.0
+dataset_id: 882bab929f8d6f96
+task: dual
+trajectories: 600
+steps: 20
+data: /work/main/runs/build/dual/cluttered
+val_trajectories:
+- 5
+- 12
+- 18
+- 26
+- 36
+- 45
+- 54
+- 56
+- 58
+- 63
+- 68
+- 69
+- 77
+- 81
+- 89
+- 93
+- 94
+- 98
+- 101
+- 103
+- 109
+- 123
+- 140
+- 142
+- 153
+- 160
+- 161
+- 162
+- 164
+- 165
+- 198
+- 205
+- 207
+- 212
+- 227
+- 229
+- 232
+- 244
+- 246
+- 251
+- 262
+- 294
+- 296
+- 298
+- 304
+- 312
+- 321
+- 327
+- 332
+- 334
+- 353
+- 358
+- 363
+- 370
+- 386
+- 389
+- 395
+- 400
+- 404
+- 422
+- 432
+- 438
+- 442
+- 448
+- 453
+- 459
+- 460
+- 463
+- 473
+- 477
+- 502
+- 505
+- 506
+- 509
+- 512
+- 513
+- 519
+- 524
+- 525
+- 526
+- 528
+- 529
+- 531
+- 541
+- 562
+- 565
+- 576
+- 580
+- 584
+- 594

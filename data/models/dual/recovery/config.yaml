@@ -1,0 +1,73 @@
+config:
+  kind: recovery
+  hidden:
+  - 128
+  - 128
+  n_samples: 32
+  positive_weight: null
+  max_trajectories: 200
+  stuck_threshold: 0.0
+  extra_actions: 8
+  train:
+    horizon: 5
+    lr: 0.001
+    batch_size: 64
+    max_epochs: 60
+    patience: 8
+    val_fraction: 0.2
+    weight_decay: 0.0
+    seed: 0
+    max_minutes: 3.0
+    grad_clip: 10.0
+dataset_id: 882bab929f8d6f96
+task: dual
+states: 4200
+stuck_fraction: 0.23095238095238096
+examples: 8105
+train_examples: 6804
+positive_fraction: 0.17433683574199677
+positive_weight: 4.885813148788928
+data: /work/main/runs/build/dual/cluttered
+dynamics: /work/main/runs/build/dual/runs/dynamics
+classifier: /work/main/runs/build/dual/runs/classifier
+val_trajectories:
+- 0
+- 5
+- 6
+- 39
+- 54
+- 60
+- 65
+- 68
+- 71
+- 72
+- 80
+- 90
+- 91
+- 92
+- 99
+- 105
+- 111
+- 117
+- 119
+- 123
+- 126
+- 131
+- 136
+- 138
+- 139
+- 142
+- 145
+- 152
+- 153
+- 157
+- 158
+- 159
+- 163
+- 165
+- 168
+- 171
+- 179
+- 180
+- 191
+- 198
