@@ -103,3 +103,19 @@ def test_scene_file_round_trip_and_validation(task, tmp_path):
     goal_in["obstacles"].append({"kind": "box", "pos": list(scene.goal), "size": [0.01, 0.01, 0.01]})
     with pytest.raises(SceneError, match="goal"):
         Scene.from_dict(goal_in)
+
+
+def test_blocked_scenes_put_an_obstacle_on_the_way(task):
+    blocked = 0
+    for seed in range(6):
+        scene = generate_scene(task, "blocked", seed=seed)
+        scene.validate()
+        a = task.goal_point(scene.start)
+        assert task.goal_distance(scene.start, scene.goal) >= 0.35
+        for o in scene.obstacles:
+            if o.name.startswith("block_"):
+                blocked += 1
+                ab, ap = (scene.goal - a)[:2], (np.array(o.pos) - a)[:2]
+                t = ap @ ab / (ab @ ab)
+                assert 0.3 < t < 0.7 and np.linalg.norm(ap - t * ab) < 1e-6
+    assert blocked >= 3

@@ -7,7 +7,9 @@ Layout of a suite folder::
     scene_000.json    one `Scene` per file (obstacles, start, goal)
     ...
 
-Scene `i` of a task's suite is `generate_scene(task, "cluttered", SUITE_FIRST_SEED + i)`. The seeds
+Scene `i` of a task's suite is `generate_scene(task, "blocked", SUITE_FIRST_SEED + i)`: a cluttered
+scene whose goal lies at least 0.35 m from the rope's goal point, behind one more obstacle placed on
+the straight way there, so that a plan must bring the rope near obstacles. The seeds
 start far above those the data collector uses (which count up from the user's --seed, usually
 small), so test scenes are not training scenes. A folder of scene files without ``suite.json``
 also works as a suite (its scenes in file-name order).
@@ -66,7 +68,7 @@ def make_suite(
     out_dir: str | Path,
     n_scenes: int = FULL_SUITE_SIZE,
     first_seed: int = SUITE_FIRST_SEED,
-    kind: str = "cluttered",
+    kind: str = "blocked",
     name: str | None = None,
 ) -> Suite:
     """Generate `n_scenes` scenes (seeds first_seed, first_seed+1, ...) into `out_dir` and load it.

@@ -10,7 +10,8 @@ from rope_planning.scenes.scene import Scene, start_problem
 from rope_planning.sim.rope_env import RopeEnv
 from rope_planning.tasks import Task
 
-SCENE_KINDS = ("free", "cluttered")
+SCENE_KINDS = ("free", "cluttered", "blocked")
+BLOCKED_MIN_GOAL_DISTANCE = 0.35  # m, goal point start to goal in a "blocked" scene
 
 
 def settled_start(task: Task, rng: np.random.Generator, seconds: float = 1.0) -> np.ndarray:
@@ -30,19 +31,48 @@ def sample_goal(task: Task, rng: np.random.Generator, obstacles: list[Obstacle],
     raise RuntimeError("could not place a collision-free goal")
 
 
+def blocking_obstacle(task: Task, rng: np.random.Generator, start: np.ndarray, goal: np.ndarray,
+                      obstacles: list[Obstacle], clearance: float, tries: int = 50) -> Obstacle | None:
+    """One of the task's random obstacles moved onto the straight line from the goal point's start
+    position to the goal, clear of the start state and the goal; None when none fits."""
+    a = task.goal_point(start)
+    for _ in range(tries):
+        candidate = task.sample_obstacles(rng)[0]
+        point = a + rng.uniform(0.35, 0.65) * (goal - a)
+        pos = list(candidate.pos)
+        pos[:2] = point[:2]
+        if candidate.kind == "box" and task.floor_height() is None:
+            pos[2] = point[2]  # a floating box at the height of the line
+        moved = Obstacle(candidate.kind, pos, candidate.size, candidate.yaw, name=f"block_{candidate.name}")
+        trial = obstacles + [moved]
+        if not start_problem(task, trial, start, clearance) and scene_sdf(goal, trial) > clearance:
+            return moved
+    return None
+
+
 def generate_scene(task: Task, kind: str, seed: int, clearance: float = 0.03) -> Scene:
-    """A scene of `kind` ('free' or 'cluttered'): start settled, obstacles clear of start and goal."""
+    """A scene of `kind`: start settled; 'free' has no obstacles; 'cluttered' random obstacles clear of
+    the start and the goal; 'blocked' (test scenes) is cluttered with the goal at least
+    BLOCKED_MIN_GOAL_DISTANCE away and one obstacle across the straight way there."""
     if kind not in SCENE_KINDS:
         raise ValueError(f"unknown scene kind {kind!r} (expected one of {', '.join(SCENE_KINDS)})")
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5CE7E]))
     start = settled_start(task, rng)
     obstacles: list[Obstacle] = []
     goal = sample_goal(task, rng, [], clearance)
-    if kind == "cluttered":
+    if kind == "blocked":
+        for _ in range(1000):
+            if task.goal_distance(start, goal) >= BLOCKED_MIN_GOAL_DISTANCE:
+                break
+            goal = sample_goal(task, rng, [], clearance)
+    if kind != "free":
         for candidate in task.sample_obstacles(rng):
             trial = obstacles + [candidate]
             if start_problem(task, trial, start, clearance) or scene_sdf(goal, trial) <= clearance:
                 continue
             obstacles = trial
+    if kind == "blocked":
+        block = blocking_obstacle(task, rng, start, goal, obstacles, clearance)
+        obstacles = obstacles + ([block] if block is not None else [])  # None: the rope lies along the way
     return Scene(task=task.name, obstacles=obstacles, start=start, goal=goal, kind=kind, seed=seed,
                  task_config=task.config())
