@@ -20,6 +20,9 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing
+import os
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -76,7 +79,8 @@ def _local(
             yield item, fn(item)
         return
     pool = ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=multiprocessing.get_context("spawn"),
-                               max_tasks_per_child=1 if fresh_process else None)
+                               max_tasks_per_child=1 if fresh_process else None,
+                               initializer=_exit_with_parent, initargs=(os.getpid(),))
     finished = False
     try:
         pending: dict[Future, Any] = {pool.submit(fn, item): item for item in items}
@@ -110,6 +114,18 @@ def _terminate_workers(pool: ProcessPoolExecutor) -> None:
         process.terminate()
     for process in processes:
         process.join(timeout=5)
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """Worker initializer: leave as soon as the parent is gone (killed with SIGKILL or SIGTERM), so a
+    killed run never leaves orphans computing trials nobody will record."""
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def _import_ray() -> Any:

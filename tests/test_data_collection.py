@@ -1,6 +1,7 @@
 """Dataset collection end to end: determinism across worker counts, discards, kill-and-resume, corruption."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -116,3 +117,24 @@ def test_inspect_detects_corrupt_chunk(tmp_path, capsys, damage):
 def test_inspect_missing_dir_is_one_line_error(tmp_path, capsys):
     assert main(["inspect", str(tmp_path / "none")]) == 1
     assert "not found" in capsys.readouterr().err
+
+
+def test_killed_parent_leaves_no_worker_processes(tmp_path):
+    out = tmp_path / "orphans"
+    cmd = [sys.executable, "-m", "rope_planning.cli.main", "collect", "--task", "dragging", "--scenes", "free",
+           "--trajectories", "200", "--steps", "5", "--chunk-size", "2", "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60
+    while time.time() < deadline and not list(out.glob("chunk_*.npz")):
+        time.sleep(0.05)
+    children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    assert len(children) >= 2
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 10
+    alive = children
+    while alive and time.time() < deadline:
+        time.sleep(0.2)
+        alive = [pid for pid in alive if os.path.exists(f"/proc/{pid}") and
+                 "Z" not in open(f"/proc/{pid}/stat").read().split()[2]]
+    assert not alive, f"worker processes outlived their parent: {alive}"
