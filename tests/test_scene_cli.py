@@ -12,8 +12,9 @@ from rope_planning.tasks import make_task
 @pytest.mark.parametrize("task", ["dragging", "dual"])
 def test_scene_command_is_deterministic_and_exports_mjcf(tmp_path, task):
     a, b, xml = tmp_path / "a.json", tmp_path / "b.json", tmp_path / "a.xml"
-    assert main(["scene", "--task", task, "--kind", "cluttered", "--seed", "4", "--out", str(a), "--mjcf", str(xml)]) == 0
-    assert main(["scene", "--task", task, "--kind", "cluttered", "--seed", "4", "--out", str(b)]) == 0
+    args = ["scene", "--task", task, "--kind", "cluttered", "--seed", "4"]
+    assert main([*args, "--out", str(a), "--mjcf", str(xml)]) == 0
+    assert main([*args, "--out", str(b)]) == 0
     assert a.read_bytes() == b.read_bytes()
     scene = Scene.load(a)
     model = mujoco.MjModel.from_xml_path(str(xml))

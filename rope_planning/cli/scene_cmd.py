@@ -14,7 +14,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("scene", help="generate a seeded scene (obstacles, start, goal) as JSON",
                        description="Generate a scene from a seed; the same seed always gives the same scene.")
     p.add_argument("--task", required=True, help=f"task name ({', '.join(task_names())})")
-    p.add_argument("--kind", choices=SCENE_KINDS, default="cluttered", help="free: no obstacles; cluttered: random obstacles; blocked: cluttered with the goal "
+    p.add_argument("--kind", choices=SCENE_KINDS, default="cluttered",
+                   help="free: no obstacles; cluttered: random obstacles; blocked: cluttered with the goal "
                    "at least 0.35 m away behind an obstacle (test scenes)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, type=Path, help="scene JSON file to write")
