@@ -33,7 +33,7 @@ from ompl import control as oc  # noqa: E402
 from rope_planning.geometry.sdf import scene_sdf  # noqa: E402
 from rope_planning.planning.config import PlannerConfig  # noqa: E402
 from rope_planning.planning.kinematic_models import FollowTheLeaderDynamics  # noqa: E402
-from rope_planning.planning.ompl_planner import OmplPlanner, seed_ompl, state_bounds  # noqa: E402
+from rope_planning.planning.ompl_planner import OmplPlanner, ompl_spaces, seed_ompl, state_bounds  # noqa: E402
 from rope_planning.planning.transition_gates import ClassifierGate  # noqa: E402
 from rope_planning.scenes import generate_scene  # noqa: E402
 from rope_planning.tasks import make_task  # noqa: E402
@@ -76,18 +76,8 @@ def model_forward(task, scene, dyn, clf, batch: int, n: int = 200) -> tuple[floa
 def trivial_rrt(task, seconds: float) -> float:
     """Extensions per second of OMPL control RRT with a copy-only Python propagator."""
     S, A = task.state_dim, task.action_dim
-    space = ob.RealVectorStateSpace(S)
     lo, hi = state_bounds(task)
-    bounds = ob.RealVectorBounds(S)
-    for i in range(S):
-        bounds.setLow(i, float(lo[i]))
-        bounds.setHigh(i, float(max(hi[i], lo[i] + 1e-6)))
-    space.setBounds(bounds)
-    cspace = oc.RealVectorControlSpace(space, A)
-    cb = ob.RealVectorBounds(A)
-    cb.setLow(-0.1)
-    cb.setHigh(0.1)
-    cspace.setBounds(cb)
+    space, cspace = ompl_spaces(task, lo, hi)
     si = oc.SpaceInformation(space, cspace)
     calls = [0]
 

@@ -66,16 +66,20 @@ def test_unstable_trajectory_is_discarded_and_counted(tmp_path, monkeypatch):
     assert np.isfinite(ds.states).all() and ds.attempts.tolist() == [2, 1]
 
 
+def _start_until_chunks(cmd: list[str], out, n: int) -> subprocess.Popen:
+    """Start `cmd` and return once it has written `n` chunks into `out` (or after 60 s)."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60
+    while time.time() < deadline and len(list(out.glob("chunk_*.npz"))) < n:
+        time.sleep(0.05)
+    return proc
+
+
 def test_kill_and_resume(tmp_path):
     out = tmp_path / "k"
     cmd = [sys.executable, "-m", "rope_planning.cli.main", "collect", "--task", "dragging", "--scenes", "free",
            "--trajectories", "40", "--steps", "4", "--chunk-size", "2", "--seed", "3", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 60
-    while time.time() < deadline:
-        if len(list(out.glob("chunk_*.npz"))) >= 2:
-            break
-        time.sleep(0.05)
+    proc = _start_until_chunks(cmd, out, 2)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     partial = json.loads((out / "manifest.json").read_text())
@@ -123,10 +127,7 @@ def test_killed_parent_leaves_no_worker_processes(tmp_path):
     out = tmp_path / "orphans"
     cmd = [sys.executable, "-m", "rope_planning.cli.main", "collect", "--task", "dragging", "--scenes", "free",
            "--trajectories", "200", "--steps", "5", "--chunk-size", "2", "--workers", "2", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 60
-    while time.time() < deadline and not list(out.glob("chunk_*.npz")):
-        time.sleep(0.05)
+    proc = _start_until_chunks(cmd, out, 1)
     children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
     assert len(children) >= 2
     proc.send_signal(signal.SIGKILL)

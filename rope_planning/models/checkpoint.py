@@ -19,6 +19,7 @@ from safetensors import safe_open
 from safetensors.torch import save_file
 
 from rope_planning.errors import RopePlanningError
+from rope_planning.models.config import config_to_dict
 from rope_planning.tasks import Task, task_from_config
 from rope_planning.version import __version__
 
@@ -115,3 +116,23 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
     """Checkpoint metadata without verifying or loading the weights (for listings)."""
     with safe_open(str(checkpoint_path(path)), framework="pt") as f:
         return json.loads((f.metadata() or {})[META_KEY])
+
+
+class CheckpointedModel:
+    """`save` and `restore` for a model with `kind`, `task`, `config`, `dataset_id` and a torch `net`."""
+
+    kind: str
+
+    def checkpoint_extra(self) -> dict[str, Any]:
+        """Model-specific metadata stored next to the weights."""
+        return {}
+
+    def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
+        return save_checkpoint(path, self.kind, self.net.state_dict(), self.task, config_to_dict(self.config),
+                               self.dataset_id, {**self.checkpoint_extra(), **(extra or {})})
+
+    def restore(self, tensors: dict[str, torch.Tensor], meta: dict[str, Any]):
+        """Load weights and metadata read by `load_checkpoint`; returns self."""
+        self.net.load_state_dict(tensors)
+        self.meta = meta
+        return self

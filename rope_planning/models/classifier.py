@@ -19,8 +19,8 @@ from torch import nn
 
 from rope_planning.errors import RopePlanningError
 from rope_planning.geometry.obstacles import Obstacle
-from rope_planning.models.checkpoint import load_checkpoint, save_checkpoint
-from rope_planning.models.config import ClassifierConfig, config_from_dict, config_to_dict
+from rope_planning.models.checkpoint import CheckpointedModel, load_checkpoint
+from rope_planning.models.config import ClassifierConfig, config_from_dict
 from rope_planning.models.features import default_grid, occupancy_features, points, sdf_at_points, to_local
 from rope_planning.models.networks import EnsembleMLP, Normalizer
 from rope_planning.tasks import Task
@@ -63,7 +63,7 @@ class ClassifierNet(nn.Module):
         return self.mlp(z[None])[0, :, 0]
 
 
-class LearnedClassifier:
+class LearnedClassifier(CheckpointedModel):
     """Implements `ReliabilityClassifier`. `threshold` = the label threshold it was trained for (m)."""
 
     kind = "classifier"
@@ -136,9 +136,8 @@ class LearnedClassifier:
         vec, grid = self.features(states, actions, predicted, obstacles, disagreement)
         return expit(self.logits_from_features(vec, grid))
 
-    def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
-        return save_checkpoint(path, self.kind, self.net.state_dict(), self.task, config_to_dict(self.config),
-                               self.dataset_id, {"threshold": self.threshold, **(extra or {})})
+    def checkpoint_extra(self) -> dict[str, Any]:
+        return {"threshold": self.threshold}
 
 
 def load_classifier(path: str | Path, task: Task | None = None, dynamics: Any = None) -> LearnedClassifier:
@@ -146,7 +145,6 @@ def load_classifier(path: str | Path, task: Task | None = None, dynamics: Any = 
     tensors, meta, task = load_checkpoint(path, LearnedClassifier.kind, task)
     model = LearnedClassifier(task, config_from_dict(meta["config"], "classifier"), meta["extra"]["threshold"],
                               meta["dataset_id"])
-    model.net.load_state_dict(tensors)
-    model.meta = meta
+    model.restore(tensors, meta)
     model.dynamics = dynamics
     return model

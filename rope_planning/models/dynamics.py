@@ -16,8 +16,8 @@ import torch
 from torch import nn
 
 from rope_planning.geometry.obstacles import Obstacle
-from rope_planning.models.checkpoint import load_checkpoint, save_checkpoint
-from rope_planning.models.config import DynamicsConfig, config_from_dict, config_to_dict
+from rope_planning.models.checkpoint import CheckpointedModel, load_checkpoint
+from rope_planning.models.config import DynamicsConfig, config_from_dict
 from rope_planning.models.features import from_local, sdf_feature_dim, sdf_features, to_local
 from rope_planning.models.networks import EnsembleMLP, Normalizer
 from rope_planning.tasks import Task
@@ -158,7 +158,7 @@ def rollout(net: DynamicsNet, frame: Frame, start: torch.Tensor, actions: torch.
     return torch.stack(out, dim=2), log_vars
 
 
-class LearnedDynamics:
+class LearnedDynamics(CheckpointedModel):
     """A trained dynamics model for one task; implements `DynamicsModel` (numpy in, numpy out)."""
 
     kind = "dynamics"
@@ -242,16 +242,10 @@ class LearnedDynamics:
         mean, _, disagreement = self.predict_distribution(states, actions, obstacles)
         return mean, disagreement
 
-    # ---- persistence -----------------------------------------------------------------
-    def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
-        return save_checkpoint(path, self.kind, self.net.state_dict(), self.task, config_to_dict(self.config),
-                               self.dataset_id, extra)
 
 
 def load_dynamics(path: str | Path, task: Task | None = None) -> LearnedDynamics:
     """Load a dynamics (or full-dynamics) run directory or checkpoint; refuses another task."""
     tensors, meta, task = load_checkpoint(path, LearnedDynamics.kind, task)
     model = LearnedDynamics(task, config_from_dict(meta["config"], "dynamics"), meta["dataset_id"])
-    model.net.load_state_dict(tensors)
-    model.meta = meta
-    return model
+    return model.restore(tensors, meta)

@@ -19,8 +19,8 @@ from torch import nn
 
 from rope_planning.geometry.collision import CollisionWorld
 from rope_planning.geometry.obstacles import Obstacle
-from rope_planning.models.checkpoint import load_checkpoint, save_checkpoint
-from rope_planning.models.config import RecoveryConfig, config_from_dict, config_to_dict
+from rope_planning.models.checkpoint import CheckpointedModel, load_checkpoint
+from rope_planning.models.config import RecoveryConfig, config_from_dict
 from rope_planning.models.features import per_sample_obstacles, sdf_feature_dim, sdf_features, to_local
 from rope_planning.models.networks import EnsembleMLP, Normalizer
 from rope_planning.sim.action_sampling import sample_valid_actions
@@ -41,7 +41,7 @@ class RecoveryNet(nn.Module):
         return self.mlp(self.norm(x)[None])[0, :, 0]
 
 
-class LearnedRecovery:
+class LearnedRecovery(CheckpointedModel):
     """Implements `RecoveryModel`."""
 
     kind = "recovery"
@@ -74,17 +74,12 @@ class LearnedRecovery:
         x = torch.from_numpy(self.features(states, actions, obstacles))
         return expit(self.net(x).numpy())
 
-    def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
-        return save_checkpoint(path, self.kind, self.net.state_dict(), self.task, config_to_dict(self.config),
-                               self.dataset_id, extra)
 
 
 def load_recovery(path: str | Path, task: Task | None = None) -> LearnedRecovery:
     tensors, meta, task = load_checkpoint(path, LearnedRecovery.kind, task)
     model = LearnedRecovery(task, config_from_dict(meta["config"], "recovery"), meta["dataset_id"])
-    model.net.load_state_dict(tensors)
-    model.meta = meta
-    return model
+    return model.restore(tensors, meta)
 
 
 class WorldCache:

@@ -51,6 +51,26 @@ def state_bounds(task: Task, rope_margin: float | None = None) -> tuple[np.ndarr
     return low, high
 
 
+def ompl_spaces(task: Task, low: np.ndarray, high: np.ndarray
+                ) -> tuple[ob.RealVectorStateSpace, oc.RealVectorControlSpace]:
+    """OMPL state space bounded by `low`/`high` ([S], planner units) and the task's action box as
+    control space."""
+    S, A = task.state_dim, task.action_dim
+    space = ob.RealVectorStateSpace(S)
+    bounds = ob.RealVectorBounds(S)
+    for i in range(S):
+        bounds.setLow(i, float(low[i]))
+        bounds.setHigh(i, float(max(high[i], low[i] + 1e-6)))
+    space.setBounds(bounds)
+    cspace = oc.RealVectorControlSpace(space, A)
+    cbounds = ob.RealVectorBounds(A)
+    for i in range(A):
+        cbounds.setLow(i, float(task.action_low[i]))
+        cbounds.setHigh(i, float(task.action_high[i]))
+    cspace.setBounds(cbounds)
+    return space, cspace
+
+
 def _make_rrt(si: oc.SpaceInformation, config: PlannerConfig, space: ob.StateSpace, goal_dims: list[int]):
     planner = oc.RRT(si)
     planner.setGoalBias(config.goal_bias)
@@ -122,20 +142,7 @@ class OmplPlanner:
             s[i] = v
 
     def _build(self, start: np.ndarray) -> tuple[oc.SpaceInformation, ob.ProblemDefinition, object]:
-        S, A = self.task.state_dim, self.task.action_dim
-        space = ob.RealVectorStateSpace(S)
-        bounds = ob.RealVectorBounds(S)
-        low, high = self.low * self.scale, self.high * self.scale
-        for i in range(S):
-            bounds.setLow(i, float(low[i]))
-            bounds.setHigh(i, float(max(high[i], low[i] + 1e-6)))
-        space.setBounds(bounds)
-        cspace = oc.RealVectorControlSpace(space, A)
-        cbounds = ob.RealVectorBounds(A)
-        for i in range(A):
-            cbounds.setLow(i, float(self.task.action_low[i]))
-            cbounds.setHigh(i, float(self.task.action_high[i]))
-        cspace.setBounds(cbounds)
+        space, cspace = ompl_spaces(self.task, self.low * self.scale, self.high * self.scale)
         si = oc.SpaceInformation(space, cspace)
         si.setStatePropagator(self._propagate)
         si.setStateValidityChecker(lambda s: s[0] == s[0])  # NaN sentinel = rejected transition
