@@ -13,6 +13,7 @@ import pytest
 from rope_planning.cli.main import main
 from rope_planning.data import CollectConfig, collect_dataset, load_dataset, validate_dataset
 from rope_planning.data import collect as collect_mod
+from rope_planning.data.dataset_format import DatasetError
 from rope_planning.sim import RopeEnv
 from rope_planning.tasks import make_task
 
@@ -96,8 +97,8 @@ def test_kill_and_resume(tmp_path):
 
 def test_resume_refuses_different_settings(tmp_path, capsys):
     _collect(tmp_path / "r", trajectories=2)
-    code = main(["collect", "--task", "dragging", "--scenes", "cluttered", "--trajectories", "3", "--steps", "3",
-                 "--seed", "7", "--chunk-size", "2", "--out", str(tmp_path / "r")])
+    code = main(["collect", "--task", "dragging", "--scenes", "cluttered", "--trajectories", "2", "--steps", "3",
+                 "--seed", "8", "--chunk-size", "2", "--out", str(tmp_path / "r")])
     assert code == 1
     assert "different dataset" in capsys.readouterr().err
 
@@ -139,3 +140,15 @@ def test_killed_parent_leaves_no_worker_processes(tmp_path):
         alive = [pid for pid in alive if os.path.exists(f"/proc/{pid}") and
                  "Z" not in open(f"/proc/{pid}/stat").read().split()[2]]
     assert not alive, f"worker processes outlived their parent: {alive}"
+
+
+def test_growing_a_dataset_equals_collecting_the_larger_one(tmp_path):
+    task = make_task("dragging")
+    collect_dataset(task, CollectConfig("free", 4, 3, seed=5, chunk_size=2), tmp_path / "g", progress=False)
+    grown = collect_dataset(task, CollectConfig("free", 8, 3, seed=5, chunk_size=2), tmp_path / "g", progress=False)
+    assert grown["complete"] and grown["counts"]["trajectories"] == 8
+    collect_dataset(task, CollectConfig("free", 8, 3, seed=5, chunk_size=2), tmp_path / "f", progress=False)
+    np.testing.assert_array_equal(load_dataset(tmp_path / "g").states, load_dataset(tmp_path / "f").states)
+    assert load_dataset(tmp_path / "g").dataset_id == load_dataset(tmp_path / "f").dataset_id
+    with pytest.raises(DatasetError, match="shrink"):
+        collect_dataset(task, CollectConfig("free", 6, 3, seed=5, chunk_size=2), tmp_path / "g", progress=False)

@@ -21,7 +21,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("collect", help="collect a random-action dataset from the simulator",
                        description="Random actions (repeating the previous one with the task's probability) in "
                                    "free or cluttered scenes; chunked, parallel, resumable (rerun the same "
-                                   "command after a crash).")
+                                   "command after a crash); a larger --trajectories on an existing dataset grows "
+                                   "it to exactly the larger dataset (trajectory i depends only on seed and i).")
     p.add_argument("--task", required=True, type=task_name, help=f"task name ({', '.join(task_names())})")
     p.add_argument("--scenes", choices=SCENE_KINDS, required=True,
                    help="free: unconstrained dataset; cluttered: a fresh random scene per trajectory")

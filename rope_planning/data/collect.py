@@ -115,12 +115,27 @@ def new_manifest(task: Task, cfg: CollectConfig) -> dict[str, Any]:
 
 
 def _resume_manifest(out: Path, fresh: dict[str, Any]) -> dict[str, Any]:
-    """The existing manifest if it describes the same dataset; else a clear error."""
+    """The existing manifest if it describes the same dataset, or the same one with fewer
+    trajectories (trajectory i depends only on (seed, i), so growing it gives exactly the dataset a
+    fresh collection of the larger size would); else a clear error."""
     old = read_manifest(out)
-    for key in ("task_config", "generator"):
-        if old[key] != fresh[key]:
-            raise DatasetError(f"{out} already holds a different dataset ({key} differs); "
-                               "choose another --out or delete it")
+    if old["task_config"] != fresh["task_config"]:
+        raise DatasetError(f"{out} already holds a different dataset (task_config differs); "
+                           "choose another --out or delete it")
+    old_gen = {k: v for k, v in old["generator"].items() if k != "trajectories"}
+    new_gen = {k: v for k, v in fresh["generator"].items() if k != "trajectories"}
+    if old_gen != new_gen:
+        raise DatasetError(f"{out} already holds a different dataset (generator differs); "
+                           "choose another --out or delete it")
+    have, want = old["generator"]["trajectories"], fresh["generator"]["trajectories"]
+    if want < have:
+        raise DatasetError(f"{out} holds a dataset of {have} trajectories; --trajectories {want} would shrink it "
+                           "(choose another --out)")
+    if want > have and (have % fresh["generator"]["chunk_size"]) != 0:
+        raise DatasetError(f"{out}: its {have} trajectories do not fill whole chunks of "
+                           f"{fresh['generator']['chunk_size']}; it cannot grow")
+    old["generator"]["trajectories"] = want
+    old["complete"] = old["counts"]["trajectories"] == want
     return old
 
 
