@@ -40,7 +40,8 @@ from rope_planning.planning import ompl_quiet  # noqa: F401  (before ompl)
 from ompl import base as ob  # noqa: E402
 from ompl import control as oc  # noqa: E402
 from rope_planning.geometry.sdf import scene_sdf  # noqa: E402
-from rope_planning.models.fast_inference import fast_classifier, fast_dynamics  # noqa: E402
+from rope_planning.models.fast_classifier import fast_classifier  # noqa: E402
+from rope_planning.models.fast_inference import fast_dynamics  # noqa: E402
 from rope_planning.planning.config import PlannerConfig  # noqa: E402
 from rope_planning.planning.kinematic_models import FollowTheLeaderDynamics  # noqa: E402
 from rope_planning.planning.ompl_planner import OmplPlanner, ompl_spaces, seed_ompl, state_bounds  # noqa: E402

@@ -10,7 +10,8 @@ import torch
 from rope_planning.models.classifier import LearnedClassifier
 from rope_planning.models.config import ClassifierConfig, DynamicsConfig
 from rope_planning.models.dynamics import LearnedDynamics
-from rope_planning.models.fast_inference import FastClassifier, FastDynamics, fast_classifier, fast_dynamics
+from rope_planning.models.fast_classifier import FastClassifier, fast_classifier
+from rope_planning.models.fast_inference import FastDynamics, fast_dynamics
 from rope_planning.planning.clearance_map import ClearanceMap
 from rope_planning.planning.gated_extension import GatedExtender
 from rope_planning.planning.ompl_planner import ompl_spaces, state_bounds

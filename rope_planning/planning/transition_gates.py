@@ -12,7 +12,7 @@ import numpy as np
 
 from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.geometry.sdf import scene_sdf
-from rope_planning.models.fast_inference import fast_classifier
+from rope_planning.models.fast_classifier import fast_classifier
 from rope_planning.models.interfaces import ReliabilityClassifier
 from rope_planning.tasks.base import Task
 
@@ -40,7 +40,7 @@ class AcceptAll:
 
 class ClassifierGate:
     """Accept when the reliability classifier's p(reliable) is above `threshold` (reference: 0.5).
-    A learned classifier is evaluated through its numpy twin (models/fast_inference.py) unless `fast=False`."""
+    A learned classifier is evaluated through its numpy twin (models/fast_classifier.py) unless `fast=False`."""
 
     name = "classifier"
 
