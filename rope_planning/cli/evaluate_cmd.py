@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from rope_planning.cli.arg_types import output_file, positive_int
+from rope_planning.cli.arg_types import nonnegative_int, output_file, positive_int
 from rope_planning.models.devices import resolve_device
 from rope_planning.models.run_paths import dependency, run_info
 
@@ -30,12 +30,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--dynamics", type=Path, help="dynamics run (default: the one it was trained with)")
     c.add_argument("--free-data", type=Path,
                    help="the dynamics' training data, for the nearest-neighbour baseline (default: recorded)")
+    c.add_argument("--bootstrap", type=nonnegative_int, default=1000,
+                   help="trajectory-bootstrap resamples for the 95 %% intervals (0: none; default 1000)")
     c.set_defaults(func=run_classifier)
 
-    r = kinds.add_parser("recovery", help="escape rate of the network's action vs a random valid action")
+    r = kinds.add_parser("recovery", help="escape rate of the network's action vs a random valid action and "
+                                          "a model-based choice: bootstrap CIs, exact McNemar p")
     r.add_argument("--dynamics", type=Path, help="dynamics run (default: the one it was trained with)")
     r.add_argument("--classifier", type=Path, help="classifier run (default: the one it was trained with)")
     r.add_argument("--states", type=positive_int, default=100, help="held-out stuck states to simulate")
+    r.add_argument("--seed", type=int, default=0, help="seed of the state draw and of the sampled actions")
+    r.add_argument("--no-model-based", action="store_true",
+                   help="skip the dynamics + classifier chooser baseline (32x32 predictions per state)")
     r.set_defaults(func=run_recovery)
 
     for k in (d, c, r):
@@ -59,14 +65,30 @@ def _report(figures: dict[str, Any], path: Path | None) -> int:
     tables = {k: v for k, v in figures.items() if isinstance(v, dict)}
     if tables:
         columns = {"classifier": tables.get("classifier", {}), **tables.get("baselines", {})}
+        if "classifier_uncalibrated" in tables:
+            columns = {"classifier_uncalibrated": tables["classifier_uncalibrated"], **columns}
         metrics = ["accuracy", "balanced_accuracy", "precision", "recall", "auroc", "ece"]
         print(f"\n{'':22s}" + "".join(f"{m:>19s}" for m in metrics))
         for name, row in columns.items():
             print(f"{name:22s}" + "".join(f"{_fmt(row.get(m, float('nan'))):>19s}" for m in metrics))
+        if "bootstrap" in tables:
+            _print_bootstrap(tables["bootstrap"], metrics)
     if path:
         path.write_text(json.dumps(figures, indent=1, default=float) + "\n")
         print(f"\nwrote {path}")
     return 0
+
+
+def _print_bootstrap(boot: dict[str, Any], metrics: list[str]) -> None:
+    print(f"\n{100 * boot['level']:.0f} % intervals, {boot['resamples']} resamples of {boot['trajectories']} "
+          "trajectories (with all their transitions)")
+    for name, row in {"classifier": boot["classifier"], **boot["baselines"]}.items():
+        print(f"{name:22s}" + "".join(f"{'[' + ', '.join(_fmt(v) for v in row[m]) + ']' if m in row else '':>19s}"
+                                      for m in metrics))
+    print("\nclassifier minus baseline (paired, same resamples)")
+    for name, row in boot["paired_difference"].items():
+        print(f"{name:22s}" + "".join(f"  {m} {row[m]['difference']:+.3f} [{row[m]['ci'][0]:+.3f}, "
+                                      f"{row[m]['ci'][1]:+.3f}]" for m in row))
 
 
 def run_dynamics(args: argparse.Namespace) -> int:
@@ -99,7 +121,7 @@ def run_classifier(args: argparse.Namespace) -> int:
     clf = load_classifier(args.run, data.task, dynamics).to(device)
     free_path = args.free_data or run_info(dependency(args.run, "dynamics", args.dynamics)).get("data")
     free = load_trajectories(free_path) if free_path and Path(free_path).exists() else None
-    return _report(evaluate_classifier(clf, dynamics, data, free), args.json)
+    return _report(evaluate_classifier(clf, dynamics, data, free, args.bootstrap), args.json)
 
 
 def run_recovery(args: argparse.Namespace) -> int:
@@ -117,4 +139,5 @@ def run_recovery(args: argparse.Namespace) -> int:
     dynamics = load_dynamics(dependency(args.run, "dynamics", args.dynamics), data.task).to(device)
     clf = load_classifier(dependency(args.run, "classifier", args.classifier), data.task, dynamics).to(device)
     model = load_recovery(args.run, data.task).to(device)
-    return _report(evaluate_recovery(model, dynamics, clf, data, args.states), args.json)
+    return _report(evaluate_recovery(model, dynamics, clf, data, args.states, args.seed, not args.no_model_based),
+                   args.json)

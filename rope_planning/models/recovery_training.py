@@ -1,4 +1,5 @@
-"""Recovery labels from constrained trajectories, training, and the escape-rate evaluation."""
+"""Recovery labels from constrained trajectories, training, and the escape-rate evaluation on held-out
+stuck states (the choosers and statistics live in `recovery_evaluation`)."""
 
 from __future__ import annotations
 
@@ -15,9 +16,10 @@ from rope_planning.models.config import RecoveryConfig, config_to_dict
 from rope_planning.models.dynamics_evaluation import held_out
 from rope_planning.models.metrics import auroc
 from rope_planning.models.recovery import LearnedRecovery, WorldCache, true_recovery_probability
+from rope_planning.models.recovery_evaluation import CHOOSERS, timed_escape_figures
 from rope_planning.models.training import FitResult, fit, prepare_run_dir
 from rope_planning.models.trajectories import TrajectorySet, split_indices
-from rope_planning.sim import RopeEnv, sample_valid_action, sample_valid_actions
+from rope_planning.sim import RopeEnv, sample_valid_actions
 
 
 @dataclass
@@ -138,39 +140,40 @@ def train_recovery(dynamics: Any, classifier: Any, data: TrajectorySet, config: 
     return model, result, stats
 
 
-def evaluate_recovery(model: LearnedRecovery, dynamics: Any, classifier: Any, data: TrajectorySet,
-                      max_states: int = 100, seed: int = 0) -> dict[str, Any]:
-    """On held-out stuck states: fraction escaped (true next state not stuck) in one simulated action
-    chosen by the network (best of `n_samples` valid actions) versus one random valid action."""
+def held_out_stuck_states(model: LearnedRecovery, dynamics: Any, classifier: Any, data: TrajectorySet,
+                          max_states: int = 100, seed: int = 0
+                          ) -> tuple[RecoveryExamples, np.ndarray, TrajectorySet, bool]:
+    """Label the trajectories of `data` the model did not train on; returns (stuck-state examples,
+    indices of `max_states` of them drawn with `seed`, those trajectories, whether `data` was the
+    training set). Depends on the model only through its config and validation split."""
     data_eval, was_training = held_out(model, data)
-    n = model.config.n_samples
-    stuck = model.config.stuck_threshold
-    ex = recovery_examples(dynamics, classifier, data_eval, n, seed + 1, stuck)
-    rng = np.random.default_rng(seed)
-    order = rng.permutation(len(ex))[:max_states]
-    worlds = WorldCache()
-    envs: dict[int, RopeEnv] = {}
-    escaped = {"network": [], "random": []}
-    for i in order:
-        scene = data_eval.scenes[ex.trajectory[i]]
-        obs, state = scene.obstacles, ex.states[i].astype(float)
-        candidates = sample_valid_actions(model.task, state, rng, n, worlds(obs))
-        scores = model.recovery_probability(np.repeat(state[None], n, 0), candidates, obs)
-        choices = {"network": candidates[int(np.argmax(scores))],
-                   "random": sample_valid_action(model.task, state, rng, worlds(obs))}
-        env = envs.setdefault(int(ex.trajectory[i]), RopeEnv(model.task, scene))
-        for name, action in choices.items():
-            env.set_state(state)
-            nxt, _, _, _, _ = env.step(action)
-            p = true_recovery_probability(dynamics, classifier, model.task, nxt[None], obs, rng, n, worlds)[0]
-            escaped[name].append(p > stuck)
+    ex = recovery_examples(dynamics, classifier, data_eval, model.config.n_samples, seed + 1,
+                           model.config.stuck_threshold)
+    order = np.random.default_rng(seed).permutation(len(ex))[:max_states]
+    return ex, order, data_eval, was_training
+
+
+def evaluate_recovery(model: LearnedRecovery, dynamics: Any, classifier: Any, data: TrajectorySet,
+                      max_states: int = 100, seed: int = 0, model_based: bool = True,
+                      stuck: tuple[RecoveryExamples, np.ndarray, TrajectorySet, bool] | None = None
+                      ) -> dict[str, Any]:
+    """On held-out stuck states: fraction escaped (true next state not stuck) in one simulated action
+    chosen by the network (best of `n_samples` valid actions), by one random valid action and, with
+    `model_based`, by the dynamics + classifier alone; bootstrap CIs, ratios and exact one-sided
+    McNemar p-values against random (see `recovery_evaluation`). `stuck`: a precomputed
+    `held_out_stuck_states` result."""
+    ex, order, data_eval, was_training = stuck or held_out_stuck_states(model, dynamics, classifier, data,
+                                                                        max_states, seed)
+    choosers = CHOOSERS if model_based else ("network", "random")
+    figures, _ = timed_escape_figures(model, dynamics, classifier, model.task, ex.states[order],
+                                      [data_eval.scenes[t] for t in ex.trajectory[order]], seed,
+                                      model.config.n_samples, model.config.stuck_threshold, choosers)
     pred = model.recovery_probability(ex.states, ex.actions, ex.obstacles) if len(ex) else np.zeros(0)
     return {
         "task": model.task.name, "dataset_id": data.dataset_id, "held_out_split": was_training,
-        "stuck_states": len(ex), "stuck_fraction": float((ex.state_probability <= stuck).mean()),
-        "evaluated_states": len(order),
-        "escape_rate_network": float(np.mean(escaped["network"])) if order.size else float("nan"),
-        "escape_rate_random": float(np.mean(escaped["random"])) if order.size else float("nan"),
+        "stuck_states": len(ex), "stuck_fraction": float((ex.state_probability <= model.config.stuck_threshold).mean()),
+        "evaluated_states": len(order), "seed": seed, "test": "exact McNemar, one-sided (chooser > random)",
+        **figures,
         "target_auroc": auroc(ex.target > 0, pred) if len(ex) else float("nan"),
         "target_mae": float(np.mean(np.abs(pred - ex.target))) if len(ex) else float("nan"),
     }
