@@ -115,6 +115,14 @@ def test_classifier_trains_evaluates_and_round_trips(cluttered, median_threshold
     for name in ("ensemble_disagreement", "collision_check", "nearest_neighbour"):
         assert 0.0 <= figs["baselines"][name]["accuracy"] <= 1.0
     assert 0.0 <= figs["classifier"]["auroc"] <= 1.0 and figs["seconds_per_query_batch1"] > 0
+    assert loaded.calibration == clf.calibration and clf.calibration["fit_examples"] == stats["val_examples"]
+    boot = figs["bootstrap"]
+    lo, hi = boot["classifier"]["auroc"]
+    assert lo <= figs["classifier"]["auroc"] <= hi and boot["trajectories"] == figs["trajectories"]
+    diff = boot["paired_difference"]["ensemble_disagreement"]["auroc"]
+    assert diff["difference"] == pytest.approx(
+        figs["classifier"]["auroc"] - figs["baselines"]["ensemble_disagreement"]["auroc"])
+    assert set(boot["paired_difference"]) == {"ensemble_disagreement", "collision_check", "nearest_neighbour"}
 
 
 def test_recovery_probability_of_planted_classifiers(cluttered):

@@ -75,6 +75,7 @@ class LearnedClassifier(CheckpointedModel):
         self.threshold = threshold
         self.dataset_id = dataset_id
         self.meta: dict[str, Any] = {}
+        self.calibration: dict[str, Any] | None = None  # Platt scaling folded into the last layer, if fit
         self.dynamics: Any = None  # needed only with use_disagreement, when p_reliable gets none
         self.grid_shape, self.grid_resolution = None, 0.0
         if config.encoder == "grid":
@@ -139,7 +140,7 @@ class LearnedClassifier(CheckpointedModel):
         return expit(self.logits_from_features(vec, grid))
 
     def checkpoint_extra(self) -> dict[str, Any]:
-        return {"threshold": self.threshold}
+        return {"threshold": self.threshold, **({"calibration": self.calibration} if self.calibration else {})}
 
 
 def _threshold(meta: dict[str, Any]) -> float:
@@ -155,5 +156,6 @@ def load_classifier(path: str | Path, task: Task | None = None, dynamics: Any = 
     model = restore_checkpoint(path, LearnedClassifier.kind, task, lambda t, meta: LearnedClassifier(
         t, config_from_dict(meta["config"], "classifier"), _threshold(meta), meta["dataset_id"]))
     check_trained_with(model, "dynamics", dynamics)
+    model.calibration = model.meta["extra"].get("calibration")
     model.dynamics = dynamics
     return model

@@ -17,8 +17,11 @@ from typing import Any
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
+from scipy.special import expit
 
 from rope_planning.geometry.sdf import scene_sdf
+from rope_planning.models.bootstrap import TrajectoryBootstrap
+from rope_planning.models.calibration import reliability_bins, uncalibrated_logits
 from rope_planning.models.classifier import LearnedClassifier
 from rope_planning.models.classifier_training import encode
 from rope_planning.models.dynamics_evaluation import held_out, transitions
@@ -87,30 +90,68 @@ def query_cost(clf: LearnedClassifier, lt: LabeledTransitions, batch: int, repea
     return (time.perf_counter() - t0) / (repeats * n)
 
 
-def evaluate_classifier(clf: LearnedClassifier, dynamics: Any, data: TrajectorySet,
-                        free: TrajectorySet | None = None) -> dict[str, Any]:
-    """Classifier and baseline figures on the held-out constrained transitions of `data`."""
-    data_eval, was_training = held_out(clf, data)
-    lt = label_transitions(dynamics, data_eval, clf.threshold, clf.config.start_threshold, clf.config.label_horizon)
+def bootstrap_figures(labels: np.ndarray, trajectory: np.ndarray, probs: np.ndarray,
+                      baselines: dict[str, tuple[np.ndarray, np.ndarray]], n_resamples: int,
+                      seed: int = 0) -> dict[str, Any]:
+    """Trajectory-bootstrap 95 % intervals of every AUROC and rate, and the paired differences
+    classifier minus each baseline (AUROC, balanced accuracy) on the same resamples.
+
+    `baselines`: name -> (score [N], hard prediction [N]); the classifier's hard prediction is p > 0.5."""
+    boot = TrajectoryBootstrap(labels, trajectory, n_resamples, seed)
+    point = {"auroc": auroc(labels, probs), **binary_metrics(labels, probs > 0.5)}
+    clf = {"auroc": boot.auroc(probs), "ece": boot.ece(probs), **boot.binary(probs > 0.5)}
+    out: dict[str, Any] = {"resamples": n_resamples, "trajectories": boot.n_groups, "level": boot.level,
+                           "classifier": boot.intervals(clf), "baselines": {}, "paired_difference": {}}
+    for name, (score, hard) in baselines.items():
+        samples = {"auroc": boot.auroc(score), **boot.binary(hard)}
+        out["baselines"][name] = boot.intervals(samples)
+        ref = {"auroc": auroc(labels, score), **binary_metrics(labels, hard)}
+        out["paired_difference"][name] = {
+            m: boot.paired(clf[m], samples[m], point[m] - ref[m]) for m in ("auroc", "balanced_accuracy")}
+    return out
+
+
+def classifier_probabilities(clf: LearnedClassifier, lt: LabeledTransitions) -> tuple[np.ndarray, np.ndarray]:
+    """-> (calibrated p [N], p before calibration [N]) of the labelled transitions."""
     vec, grid = encode(clf, lt)
     with torch.no_grad():
         dev = clf.device
-        probs = torch.sigmoid(clf.net(vec.to(dev), grid.float().to(dev) if grid is not None else None)).cpu().numpy()
+        logits = clf.net(vec.to(dev), grid.float().to(dev) if grid is not None else None).cpu().numpy()
+    return expit(logits), expit(uncalibrated_logits(clf, logits))
+
+
+def evaluate_classifier(clf: LearnedClassifier, dynamics: Any, data: TrajectorySet,
+                        free: TrajectorySet | None = None, n_resamples: int = 1000) -> dict[str, Any]:
+    """Classifier and baseline figures on the held-out constrained transitions of `data`, with
+    trajectory-bootstrap intervals (`n_resamples` = 0: none)."""
+    data_eval, was_training = held_out(clf, data)
+    lt = label_transitions(dynamics, data_eval, clf.threshold, clf.config.start_threshold, clf.config.label_horizon)
+    probs, raw = classifier_probabilities(clf, lt)
     labels = lt.label
+    dis = best_threshold_report(labels, -lt.disagreement)
+    clearance = collision_scores(clf, lt)
+    scores = {"ensemble_disagreement": (-lt.disagreement, -lt.disagreement > dis["score_threshold"]),
+              "collision_check": (clearance, clearance >= 0.0)}
     out: dict[str, Any] = {
         "task": clf.task.name, "encoder": clf.config.encoder, "threshold_m": clf.threshold,
         "dataset_id": data.dataset_id, "held_out_split": was_training, "trajectories": len(data_eval),
         "classifier": classification_report(labels, probs),
+        "classifier_uncalibrated": classification_report(labels, raw),
+        "calibration": clf.calibration,
+        "reliability_diagram": reliability_bins(labels, probs),
+        "reliability_diagram_uncalibrated": reliability_bins(labels, raw),
         "baselines": {
-            "ensemble_disagreement": best_threshold_report(labels, -lt.disagreement),
-            "collision_check": {**binary_metrics(labels, collision_scores(clf, lt) >= 0.0),
-                                "auroc": auroc(labels, collision_scores(clf, lt))},
+            "ensemble_disagreement": dis,
+            "collision_check": {**binary_metrics(labels, clearance >= 0.0), "auroc": auroc(labels, clearance)},
             "always_reliable": binary_metrics(labels, np.ones(len(labels), bool)),
         },
     }
     if free is not None:
-        out["baselines"]["nearest_neighbour"] = best_threshold_report(
-            labels, nearest_neighbour_scores(free, lt))
+        nn_score = nearest_neighbour_scores(free, lt)
+        nn = out["baselines"]["nearest_neighbour"] = best_threshold_report(labels, nn_score)
+        scores["nearest_neighbour"] = (nn_score, nn_score > nn["score_threshold"])
+    if n_resamples:
+        out["bootstrap"] = bootstrap_figures(labels, lt.trajectory, probs, scores, n_resamples)
     out["seconds_per_query_batch1"] = query_cost(clf, lt, 1, 300)
     out["seconds_per_query_batch256"] = query_cost(clf, lt, 256, 10)
     if clf.config.use_disagreement and clf.dynamics is not None:

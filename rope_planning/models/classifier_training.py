@@ -9,6 +9,7 @@ import numpy as np
 import torch
 
 from rope_planning.errors import RopePlanningError
+from rope_planning.models.calibration import calibrate
 from rope_planning.models.classifier import LearnedClassifier
 from rope_planning.models.config import DEFAULT_THRESHOLDS, ClassifierConfig, config_to_dict
 from rope_planning.models.reliability_labels import LabeledTransitions, balance, label_transitions
@@ -52,8 +53,8 @@ def bce_loss(clf: LearnedClassifier, vec: torch.Tensor, grid: torch.Tensor | Non
 def train_classifier(dynamics: Any, data: TrajectorySet, config: ClassifierConfig, out: str | Path | None = None,
                      sources: dict[str, str] | None = None, progress: bool = True, device: str = "cpu"
                      ) -> tuple[LearnedClassifier, FitResult, dict[str, Any]]:
-    """Label `data` with `dynamics`, balance the training split, train on torch `device`; with `out`,
-    write the run dir.
+    """Label `data` with `dynamics`, balance the training split, train on torch `device`, fit Platt
+    scaling on the validation trajectories (`config.calibrate`); with `out`, write the run dir.
 
     Returns (classifier, fit result, label statistics)."""
     if dynamics.task_name != data.task.name:
@@ -94,6 +95,11 @@ def train_classifier(dynamics: Any, data: TrajectorySet, config: ClassifierConfi
                  val_loss_fn=bce_loss(clf, vv, vg, vy, pos_weight) if len(vy) else None,
                  log_path=run / "metrics.jsonl" if run else None, desc=f"classifier ({config.encoder})",
                  progress=progress)
+    if config.calibrate and len(vy) and len(torch.unique(vy)) == 2:
+        clf.net.eval()
+        with torch.no_grad():
+            val_logits = clf.net(vv, vg.float() if vg is not None else None).cpu().numpy()
+        stats["calibration"] = calibrate(clf, val_logits, vy.cpu().numpy())
     clf.meta = {"extra": {"val_trajectories": val_traj.tolist()}}
     clf.dynamics = dynamics
     if run is not None:

@@ -99,6 +99,7 @@ class ClassifierConfig:
     max_examples: int = 0  # cap on training examples after balancing; 0 = all
     downsample: bool = True  # balance by down-sampling the majority class (else class weights only)
     dropout: float = 0.0
+    calibrate: bool = True  # Platt scaling on the validation trajectories, folded into the last layer
     train: TrainConfig = field(default_factory=lambda: TrainConfig(val_fraction=0.2))
 
     def __post_init__(self) -> None:
