@@ -88,7 +88,8 @@ def assert_same_classifier(ref, fast, states, actions, predicted, obstacles, dis
 
 @pytest.mark.parametrize("task_name", TASKS)
 @pytest.mark.parametrize("variant,env_features,residual", [("ensemble", False, True), ("deterministic", False, True),
-                                                           ("ensemble", True, True), ("ensemble", False, False)])
+                                                           ("ensemble", True, True), ("ensemble", False, False),
+                                                           ("pe", False, True), ("pe", True, True)])
 def test_numpy_dynamics_matches_torch_on_tiny_networks(task_name, variant, env_features, residual):
     task = make_task(task_name)
     scene = generate_scene(task, "cluttered", 0)

@@ -1,14 +1,18 @@
-"""Dynamics models on a tiny simulated dragging dataset: variants, frames, batching, evaluation."""
+"""Dynamics models on a tiny simulated dragging dataset: variants, frames, batching, evaluation,
+the probabilistic ensemble's soft bounds, calibration and checkpoint."""
 
 import numpy as np
 import pytest
 import torch
 
 from rope_planning.geometry import Obstacle
-from rope_planning.models.config import ConfigError, load_config
+from rope_planning.models import CheckpointError, load_dynamics
+from rope_planning.models.checkpoint import save_checkpoint
+from rope_planning.models.config import ConfigError, config_to_dict, load_config
 from rope_planning.models.dynamics import DynamicsNet, LearnedDynamics, rollout
 from rope_planning.models.dynamics_evaluation import evaluate_dynamics
-from rope_planning.models.dynamics_training import train_dynamics
+from rope_planning.models.dynamics_training import calibrate_variance, train_dynamics
+from rope_planning.models.metrics import gaussian_nll
 from rope_planning.models.interfaces import DynamicsModel
 from rope_planning.models.networks import EnsembleMLP
 from rope_planning.models.trajectories import simulate_trajectories
@@ -71,7 +75,7 @@ def test_batched_ensemble_equals_members_one_by_one():
     assert not torch.equal(out[0], out[1])  # members are initialised differently
 
 
-@pytest.mark.parametrize("variant", ["deterministic", "gaussian", "dropout"])
+@pytest.mark.parametrize("variant", ["deterministic", "gaussian", "dropout", "pe"])
 def test_variants_train_and_report_uncertainty(free, variant):
     overrides = TINY + [f"variant={variant}", "train.horizon=2"] + (["dropout=0.2"] if variant == "dropout" else [])
     model, result = train_dynamics(free, load_config("dynamics", overrides=overrides), progress=False)
@@ -83,6 +87,14 @@ def test_variants_train_and_report_uncertainty(free, variant):
         assert (var > 0).all() and (dis == 0).all()
     else:
         assert (dis > 0).all()
+    if variant == "pe":  # total = (aleatoric + epistemic) x scale, and the epistemic part is the disagreement
+        raw_mean, raw, raw_dis = model.predict_distribution(free.states[:, 0], free.actions[:, 0], calibrated=False)
+        samples, aleatoric = model.samples(free.states[:, 0], free.actions[:, 0])
+        np.testing.assert_allclose(raw, samples.var(0) + aleatoric.mean(0), rtol=1e-5)
+        np.testing.assert_allclose(var, raw * model.net.var_scale.numpy(), rtol=1e-5)
+        np.testing.assert_allclose(raw_dis, samples.var(0).sum(-1), rtol=1e-5)
+        np.testing.assert_array_equal(raw_mean, mean)
+        np.testing.assert_array_equal(dis, raw_dis)
 
 
 def test_residual_net_with_zero_output_predicts_no_motion():
@@ -134,3 +146,57 @@ def test_fast_inference_equals_training_rollout_and_follows_weight_changes(ensem
     with torch.no_grad():
         ensemble.net.mlp.biases[-1].sub_(0.5)
     assert np.abs(moved - fast).max() > 1e-3
+
+
+@pytest.fixture(scope="module")
+def pe(free):
+    cfg = load_config("dynamics", "dynamics_pe", TINY + ["ensemble_size=3", "train.horizon=2"])
+    model, _ = train_dynamics(free, cfg, progress=False)
+    return model
+
+
+def test_pe_log_variance_stays_inside_its_learned_soft_bounds():
+    net = DynamicsNet(4, 2, load_config("dynamics", "dynamics_pe", ["hidden=[8]", "ensemble_size=2"]))
+    with torch.no_grad():
+        net.mlp.biases[-1][..., 4:] = torch.tensor([-1e3, -5.0, 0.0, 1e3])  # raw log-variances
+        net.log_var_max.fill_(1.0)
+        net.log_var_min.fill_(-8.0)
+        _, log_var = net(torch.zeros(2, 3, 4), torch.zeros(3, 2))
+    assert (log_var > -8.0 - 1e-3).all() and (log_var < 1.0 + 1e-3).all()
+    assert log_var[0, 0, 0] == pytest.approx(-8.0, abs=1e-3) and log_var[0, 0, 3] == pytest.approx(1.0, abs=1e-3)
+    assert log_var[0, 0, 0] < log_var[0, 0, 1] < log_var[0, 0, 2] < log_var[0, 0, 3]  # monotone in between
+    assert {"log_var_max", "log_var_min"} <= {n for n, _ in net.named_parameters()}
+
+
+def test_pe_calibration_is_the_maximum_likelihood_scale_on_the_validation_split(pe, free):
+    val = free.subset(np.arange(4))
+    scale = calibrate_variance(pe, val)
+    s, a = val.states[:, :-1].reshape(-1, 33), val.actions.reshape(-1, 2)
+    s2 = val.states[:, 1:].reshape(-1, 33)
+    mean, var, _ = pe.predict_distribution(s, a)
+    ratio = ((mean - s2) ** 2 / var).mean(0)
+    moving = (scale > 1e-3) & (scale < 1e3)  # not clipped
+    assert moving.sum() > 20
+    np.testing.assert_allclose(ratio[moving], 1.0, rtol=1e-3)
+    raw = pe.predict_distribution(s, a, calibrated=False)[1]
+    assert gaussian_nll(mean - s2, var) <= gaussian_nll(mean - s2, raw)
+
+
+def test_pe_checkpoint_round_trips_and_is_validated(pe, free, tmp_path):
+    with torch.no_grad():
+        pe.net.var_scale.copy_(torch.linspace(0.5, 2.0, 33))
+    path = pe.save(tmp_path / "run")
+    loaded = load_dynamics(path)
+    s, a = free.states[:, 0], free.actions[:, 0]
+    for x, y in zip(loaded.predict_distribution(s, a), pe.predict_distribution(s, a)):
+        np.testing.assert_array_equal(x, y)
+    tensors = {k: v for k, v in pe.net.state_dict().items() if k != "var_scale"}
+    bad = save_checkpoint(tmp_path / "bad", "dynamics", tensors, pe.task, config_to_dict(pe.config), "")
+    with pytest.raises(CheckpointError, match="missing var_scale"):
+        load_dynamics(bad)
+
+
+def test_pe_evaluation_reports_calibrated_and_raw_figures(pe, free, cluttered):
+    figs = evaluate_dynamics(pe, free, cluttered, horizon=3)
+    for key in ("nll", "nll_uncalibrated", "within_1sigma_uncalibrated", "ood_auroc", "ood_auroc_total_variance"):
+        assert np.isfinite(figs[key]), key

@@ -20,7 +20,7 @@ import yaml
 
 from rope_planning.errors import RopePlanningError
 
-DYNAMICS_VARIANTS = ("deterministic", "gaussian", "ensemble", "dropout")
+DYNAMICS_VARIANTS = ("deterministic", "gaussian", "ensemble", "dropout", "pe")
 CLASSIFIER_ENCODERS = ("sdf", "grid")
 
 
@@ -65,6 +65,9 @@ class DynamicsConfig:
     env_features: bool = False  # "full dynamics": signed distance at rope points and grippers as input
     min_log_var: float = -14.0  # gaussian head clamp (normalised units)
     max_log_var: float = 2.0
+    nll_steps: int = 0  # pe: rollout steps scored by the Gaussian NLL (0 = every step of train.horizon)
+    mse_weight: float = 0.0  # pe: weight of the members' rollout MSE (every step) added to the NLL
+    calibrate: bool = True  # pe: fit one variance scale per coordinate on the validation split
     train: TrainConfig = field(default_factory=TrainConfig)
 
     def __post_init__(self) -> None:
@@ -74,11 +77,13 @@ class DynamicsConfig:
             raise ConfigError("variant 'dropout' needs 0 < dropout < 1")
         if self.ensemble_size < 1:
             raise ConfigError("ensemble_size must be >= 1")
+        if self.nll_steps < 0 or self.mse_weight < 0:
+            raise ConfigError("nll_steps and mse_weight must be >= 0")
 
     @property
     def members(self) -> int:
-        """Number of weight sets stored (1 unless an ensemble)."""
-        return self.ensemble_size if self.variant == "ensemble" else 1
+        """Number of weight sets stored (1 unless an ensemble or a probabilistic ensemble `pe`)."""
+        return self.ensemble_size if self.variant in ("ensemble", "pe") else 1
 
 
 @dataclass

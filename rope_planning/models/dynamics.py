@@ -1,9 +1,12 @@
 """Learned rope dynamics s' = s + f(s, a) (residual) in the task's local frame, with uncertainty.
 
 Variants (DynamicsConfig.variant): `deterministic` (MSE), `gaussian` (mean and log-variance, NLL),
-`ensemble` (K members in one batched call; disagreement = trace of the members' covariance) and
-`dropout` (K MC-dropout samples). `env_features` adds the signed distance of the obstacles at the
-gripper and rope points to the input: the "full dynamics" baseline.
+`ensemble` (K members in one batched call; disagreement = trace of the members' covariance),
+`dropout` (K MC-dropout samples) and `pe` (probabilistic ensemble as in PETS: K Gaussian members
+with soft-bounded log-variance and learned bounds; predictive variance = mean of the members'
+variances (aleatoric) + variance of their means (epistemic), times a per-coordinate scale fitted on
+the validation split; disagreement = the epistemic part only). `env_features` adds the signed
+distance of the obstacles at the gripper and rope points to the input: the "full dynamics" baseline.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.models.checkpoint import CheckpointedModel, restore_checkpoint
@@ -21,6 +25,9 @@ from rope_planning.models.config import DynamicsConfig, config_from_dict
 from rope_planning.models.features import from_local, sdf_feature_dim, sdf_features, to_local
 from rope_planning.models.networks import EnsembleMLP, Normalizer
 from rope_planning.tasks import Task
+
+
+PROBABILISTIC = ("gaussian", "pe")  # variants whose network also outputs a log-variance
 
 
 class Frame(Protocol):
@@ -63,10 +70,14 @@ class DynamicsNet(nn.Module):
         self.config = config
         self.state_dim = state_dim
         in_dim = state_dim + action_dim + env_dim
-        out_dim = state_dim * (2 if config.variant == "gaussian" else 1)
+        out_dim = state_dim * (2 if config.variant in PROBABILISTIC else 1)
         self.mlp = EnsembleMLP(in_dim, out_dim, config.hidden, config.members, config.dropout, config.train.seed)
         self.in_norm = Normalizer(in_dim)
         self.out_norm = Normalizer(state_dim)
+        if config.variant == "pe":  # PETS' learned soft bounds (normalised units) and the calibration
+            self.log_var_max = nn.Parameter(torch.full((state_dim,), 0.5))
+            self.log_var_min = nn.Parameter(torch.full((state_dim,), -10.0))
+            self.register_buffer("var_scale", torch.ones(state_dim))
         if config.residual:  # start as the zero-motion model: early rollouts cannot blow up
             nn.init.zeros_(self.mlp.weights[-1])
             nn.init.zeros_(self.mlp.biases[-1])
@@ -90,6 +101,10 @@ class DynamicsNet(nn.Module):
         if self.config.variant == "gaussian":
             out, log_var = out[..., : self.state_dim], out[..., self.state_dim:]
             log_var = log_var.clamp(self.config.min_log_var, self.config.max_log_var)
+        elif self.config.variant == "pe":
+            out, raw = out[..., : self.state_dim], out[..., self.state_dim:]
+            log_var = self.log_var_max - F.softplus(self.log_var_max - raw)
+            log_var = self.log_var_min + F.softplus(log_var - self.log_var_min)
         delta = self.out_norm.inverse(out)
         return (x + delta if self.config.residual else delta), log_var
 
@@ -129,7 +144,7 @@ class DynamicsNet(nn.Module):
     @property
     def samples(self) -> int:
         """Parallel predictions per query: ensemble members or MC-dropout samples."""
-        if self.config.variant in ("ensemble", "dropout"):
+        if self.config.variant in ("ensemble", "dropout", "pe"):
             return self.config.ensemble_size
         return 1
 
@@ -224,13 +239,17 @@ class LearnedDynamics(CheckpointedModel):
             var = (log_vars[0].exp() * self.net.out_norm.std ** 2).cpu().numpy()
         return pred[:, :, 0].cpu().numpy(), var
 
-    def predict_distribution(self, states: np.ndarray, actions: np.ndarray,
-                             obstacles: list[Obstacle] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """-> (mean [B, S], predictive variance [B, S] (m^2, epistemic + aleatoric), disagreement [B] (m^2))."""
+    def predict_distribution(self, states: np.ndarray, actions: np.ndarray, obstacles: list[Obstacle] | None = None,
+                             calibrated: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """-> (mean [B, S], predictive variance [B, S] (m^2, epistemic + aleatoric, times the fitted
+        per-coordinate scale of a `pe` model unless not `calibrated`), disagreement [B] (m^2, the
+        epistemic part: trace of the members' covariance, never scaled))."""
         samples, aleatoric = self.samples(states, actions, obstacles)
         mean = samples.mean(0)
         epistemic = samples.var(0)
         total = epistemic + (aleatoric.mean(0) if aleatoric is not None else 0.0)
+        if calibrated and self.config.variant == "pe":
+            total = total * self.net.var_scale.cpu().numpy()
         return mean, total, epistemic.sum(-1)
 
     def predict(self, states: np.ndarray, actions: np.ndarray,

@@ -39,10 +39,10 @@ def rope_point_error(task: Any, predicted: np.ndarray, true: np.ndarray) -> np.n
     return np.linalg.norm(points(task, predicted)[..., rope, :] - points(task, true)[..., rope, :], axis=-1).mean(-1)
 
 
-def predict_chunked(model: LearnedDynamics, s: np.ndarray, a: np.ndarray, obstacles: list[list[Any]]
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def predict_chunked(model: LearnedDynamics, s: np.ndarray, a: np.ndarray, obstacles: list[list[Any]],
+                    calibrated: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """predict_distribution over a large batch in chunks -> (mean, variance, disagreement)."""
-    parts = [model.predict_distribution(s[i:i + CHUNK], a[i:i + CHUNK], obstacles[i:i + CHUNK])
+    parts = [model.predict_distribution(s[i:i + CHUNK], a[i:i + CHUNK], obstacles[i:i + CHUNK], calibrated)
              for i in range(0, len(s), CHUNK)]
     return tuple(np.concatenate([p[k] for p in parts]) for k in range(3))  # type: ignore[return-value]
 
@@ -62,9 +62,9 @@ def multistep_error(model: LearnedDynamics, data: TrajectorySet, horizon: int) -
 
 
 def uncertainty_score(model: LearnedDynamics, variance: np.ndarray, disagreement: np.ndarray) -> np.ndarray | None:
-    """The model's own uncertainty per sample: ensemble/dropout disagreement, total variance for a
-    Gaussian model, None for a deterministic one."""
-    if model.config.variant in ("ensemble", "dropout"):
+    """The model's own uncertainty per sample: ensemble/dropout/pe disagreement (epistemic), total
+    variance for a Gaussian model, None for a deterministic one."""
+    if model.config.variant in ("ensemble", "dropout", "pe"):
         return disagreement
     if model.config.variant == "gaussian":
         return variance.sum(-1)
@@ -93,6 +93,11 @@ def evaluate_dynamics(model: LearnedDynamics, data: TrajectorySet, constrained: 
         out["nll"] = gaussian_nll(e, var[:, rope])
         out["within_1sigma"] = sigma_coverage(e, var[:, rope], 1.0)
         out["within_2sigma"] = sigma_coverage(e, var[:, rope], 2.0)
+        if model.config.variant == "pe":  # the same figures without the fitted variance scale
+            raw = predict_chunked(model, s, a, obstacles, calibrated=False)[1][:, rope]
+            out["nll_uncalibrated"] = gaussian_nll(e, raw)
+            out["within_1sigma_uncalibrated"] = sigma_coverage(e, raw, 1.0)
+            out["within_2sigma_uncalibrated"] = sigma_coverage(e, raw, 2.0)
     score = uncertainty_score(model, var, disagreement)
     if constrained is not None:
         constrained, _ = held_out(model, constrained)
@@ -103,6 +108,8 @@ def evaluate_dynamics(model: LearnedDynamics, data: TrajectorySet, constrained: 
         if score is not None and cscore is not None:
             labels = np.r_[np.zeros(len(score)), np.ones(len(cscore))]
             out["ood_auroc"] = auroc(labels, np.r_[score, cscore])
+            if model.config.variant == "pe":  # aleatoric + epistemic as the score
+                out["ood_auroc_total_variance"] = auroc(labels, np.r_[var.sum(-1), cvar.sum(-1)])
             out["mean_uncertainty_free"] = float(score.mean())
             out["mean_uncertainty_constrained"] = float(cscore.mean())
     return out

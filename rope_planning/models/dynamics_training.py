@@ -17,6 +17,7 @@ import torch
 
 from rope_planning.models.config import DynamicsConfig, config_to_dict
 from rope_planning.models.dynamics import DynamicsNet, Frame, IdentityFrame, LearnedDynamics, rollout
+from rope_planning.models.dynamics_evaluation import predict_chunked, transitions
 from rope_planning.models.features import per_sample_obstacles, points, sdf_features
 from rope_planning.models.training import FitResult, fit, prepare_run_dir
 from rope_planning.models.trajectories import TrajectorySet, split_indices, window_scene_index, windows
@@ -43,13 +44,33 @@ def rollout_loss(net: DynamicsNet, frame: Frame, data: WindowData, idx: np.ndarr
                  ) -> torch.Tensor:
     """Mean over members, windows, steps and coordinates of the squared error in units of the
     output normalisation (MSE), or of the Gaussian negative log-likelihood for `gaussian`.
-    Each ensemble member rolls out on its own; MC dropout trains one sample per window."""
-    pred, log_vars = rollout(net, frame, data.starts[idx], data.actions[idx], env_fn, net.config.members)
+    `pe`: NLL of the first `nll_steps` rollout steps (0 = all) + `mse_weight` x the rollout MSE of
+    the means + PETS' 0.01 x (max - min) log-variance bound penalty (mean over coordinates).
+    Each ensemble member rolls out on its own (on its mean); MC dropout trains one sample per window."""
+    cfg = net.config
+    pred, log_vars = rollout(net, frame, data.starts[idx], data.actions[idx], env_fn, cfg.members)
     err = (pred - data.targets[idx].unsqueeze(0)) / net.out_norm.std
-    if net.config.variant != "gaussian":
+    if cfg.variant not in ("gaussian", "pe"):
         return (err ** 2).mean()
     log_var = torch.stack(log_vars, dim=2)
-    return (0.5 * (log_var + err ** 2 * torch.exp(-log_var))).mean()
+    nll = 0.5 * (log_var + err ** 2 * torch.exp(-log_var))
+    if cfg.variant == "gaussian":
+        return nll.mean()
+    loss = nll[:, :, : cfg.nll_steps or None].mean() + 0.01 * (net.log_var_max - net.log_var_min).mean()
+    return loss + cfg.mse_weight * (err ** 2).mean() if cfg.mse_weight else loss
+
+
+def calibrate_variance(model: LearnedDynamics, val: TrajectorySet) -> np.ndarray:
+    """Fit a `pe` model's per-coordinate variance scale on the one-step transitions of `val` (its
+    validation split): scale_c = mean(error_c^2 / variance_c), the maximum-likelihood scale.
+    Stores it in `model.net.var_scale` and returns it [S]."""
+    s, a, s2, obstacles = transitions(val)
+    mean, var, _ = predict_chunked(model, s, a, obstacles, calibrated=False)
+    scale = np.mean((mean - s2) ** 2 / np.maximum(var, 1e-12), axis=0)
+    scale = np.clip(np.nan_to_num(scale, nan=1.0), 1e-3, 1e3)
+    with torch.no_grad():
+        model.net.var_scale.copy_(torch.as_tensor(scale, dtype=torch.float32))
+    return scale
 
 
 def _window_env_fn(task: Any, data: WindowData, idx: np.ndarray, members: int) -> Any:
@@ -121,8 +142,12 @@ def train_dynamics(data: TrajectorySet, config: DynamicsConfig, out: str | Path 
     result = fit(model.net, loss_on(tw), len(tw), len(vw), config.train, val_loss_fn=loss_on(vw),
                  log_path=run / "metrics.jsonl" if run else None, desc=f"dynamics ({config.variant})",
                  progress=progress)
+    extra = {}
+    if config.variant == "pe" and config.calibrate:
+        model.net.eval()
+        extra["var_scale_median"] = float(np.median(calibrate_variance(model, val)))
     if run is not None:
-        model.save(run, extra={"val_trajectories": val_idx.tolist(), "train_seconds": round(result.seconds, 2),
+        model.save(run, extra={**extra, "val_trajectories": val_idx.tolist(), "train_seconds": round(result.seconds, 2),
                                "best_epoch": result.best_epoch, "windows": len(tw)})
     return model, result
 

@@ -3,11 +3,13 @@ normalisation and the task's local frame folded into the first layer and the out
 into the last, so one planner extension (batch 1-8) costs a few matrix products instead of dozens
 of torch dispatches.
 
-`fast_dynamics(model)` (here) / `fast_classifier(model)` (fast_classifier.py) return the fast twin of a `LearnedDynamics`
-(deterministic or ensemble variant) / `LearnedClassifier` (`sdf` encoder), or the model itself when
-it has no fast path (MC dropout, Gaussian heads, grid encoder, a task whose local origin is not linear
-in the state). A twin is a snapshot of the weights when it was made and runs on the CPU whatever the
-torch model's device; it gives the reference path's predictions to float32 rounding (tests/test_fast_paths.py).
+`fast_dynamics(model)` (here) / `fast_classifier(model)` (fast_classifier.py) return the fast twin
+of a `LearnedDynamics` (deterministic, ensemble or probabilistic-ensemble `pe` variant: the planner
+needs only the members' means, so a `pe` head's log-variance half is dropped) / `LearnedClassifier`
+(`sdf` encoder), or the model itself when it has no fast path (MC dropout, single Gaussian heads,
+grid encoder, a task whose local origin is not linear in the state). A twin is a snapshot of the
+weights when it was made and runs on the CPU whatever the torch model's device; it gives the
+reference path's predictions to float32 rounding (tests/test_fast_paths.py).
 
 Folding, for a first layer z = ((x_local, u, env) - mean) / std . W + b with x_local = x L (L = I - C,
 x C = the local origin repeated for every point, both [S, S]):
@@ -96,7 +98,7 @@ def _fold_input(layers: list[tuple[np.ndarray, np.ndarray]], norm: Any) -> list[
 
 
 class FastDynamics:
-    """Numpy twin of a `LearnedDynamics` (deterministic / ensemble variant); implements `DynamicsModel`."""
+    """Numpy twin of a `LearnedDynamics` (deterministic / ensemble / pe variant); implements `DynamicsModel`."""
 
     def __init__(self, model: Any, frame: np.ndarray):
         self.model, self.task = model, model.task
@@ -104,7 +106,10 @@ class FastDynamics:
         S, A = self.task.state_dim, self.task.action_dim
         self.residual, self.env_features = cfg.residual, cfg.env_features
         self.origin = frame  # [S, S]
-        layers = _fold_input([(_numpy(w), _numpy(b)) for w, b in net.mlp._layers], net.in_norm)
+        layers = [(_numpy(w), _numpy(b)) for w, b in net.mlp._layers]
+        if cfg.variant == "pe":  # keep the means' half of the head: [mean, log-variance]
+            layers[-1] = (layers[-1][0][..., :S], layers[-1][1][..., :S])
+        layers = _fold_input(layers, net.in_norm)
         w0, b0 = layers[0]
         w0 = w0.copy()
         w0[:, :S] = np.einsum("ij,kjh->kih", np.eye(S) - frame, w0[:, :S])  # x_local = x (I - C)
@@ -164,7 +169,7 @@ def fast_dynamics(model: Any) -> Any:
     """The numpy twin of a `LearnedDynamics` when it has one, else `model` itself."""
     cfg = getattr(model, "config", None)
     if getattr(model, "kind", None) != "dynamics" or not hasattr(model, "net") \
-            or getattr(cfg, "variant", None) not in ("deterministic", "ensemble"):
+            or getattr(cfg, "variant", None) not in ("deterministic", "ensemble", "pe"):
         return model
     frame = origin_matrix(model.task)
     return model if frame is None else FastDynamics(model, frame)
