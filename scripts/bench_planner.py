@@ -64,7 +64,8 @@ def load_networks(task, models: Path | None):
         if bundle.dynamics is not None and bundle.classifier is not None:
             return bundle.dynamics, bundle.classifier, f"trained models from {directory}"
     dyn = LearnedDynamics(task, DynamicsConfig())
-    return dyn, LearnedClassifier(task, ClassifierConfig(), threshold=0.065), "untrained default-config networks"
+    clf = LearnedClassifier(task, ClassifierConfig(), threshold=task.label_threshold)
+    return dyn, clf, "untrained default-config networks"
 
 
 def per_call(fn, n: int) -> float:

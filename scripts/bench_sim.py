@@ -20,7 +20,8 @@ import numpy as np
 
 from rope_planning.data import CollectConfig, collect_dataset
 from rope_planning.scenes import generate_scene
-from rope_planning.sim import RopeEnv, sample_valid_action
+from rope_planning.sim import RopeEnv
+from rope_planning.tasks.feasibility import sample_valid_action
 from rope_planning.tasks import make_task
 
 
@@ -36,7 +37,7 @@ def step_rate(task_name: str, n_actions: int, rounds: int = 5) -> dict:
         a = sample_valid_action(task, state, rng, world, a, repeat_prob=0.8)
         actions.append(a)
     m, d = env.model, env.data
-    substeps = round(task.options["action_duration"] / m.opt.timestep)
+    substeps = round(task.options.action_duration / m.opt.timestep)
     state = scene.start
     paths = []
     for a in actions:

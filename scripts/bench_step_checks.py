@@ -16,7 +16,8 @@ import time
 import numpy as np
 
 from rope_planning.scenes import generate_scene
-from rope_planning.sim import RopeEnv, sample_valid_action
+from rope_planning.sim import RopeEnv
+from rope_planning.tasks.feasibility import sample_valid_action
 from rope_planning.tasks import make_task
 
 

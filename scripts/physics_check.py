@@ -27,7 +27,8 @@ import time
 import numpy as np
 
 from rope_planning.scenes import generate_scene
-from rope_planning.sim import RopeEnv, sample_valid_action
+from rope_planning.sim import RopeEnv
+from rope_planning.tasks.feasibility import sample_valid_action
 from rope_planning.sim.physics_probes import flexcomp_sim, run_probes
 from rope_planning.tasks import SimConfig, make_task
 

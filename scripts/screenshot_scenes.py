@@ -20,7 +20,8 @@ import numpy as np
 from PIL import Image
 
 from rope_planning.scenes import generate_scene
-from rope_planning.sim import RopeEnv, sample_valid_action
+from rope_planning.sim import RopeEnv
+from rope_planning.tasks.feasibility import sample_valid_action
 from rope_planning.tasks import make_task
 from rope_planning.viz import scene_html
 

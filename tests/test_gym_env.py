@@ -37,7 +37,7 @@ def test_spaces_match_the_task(task_name):
     task = env.task
     assert env.observation_space.shape == (task.state_dim,) and env.observation_space.dtype == np.float64
     assert env.action_space.shape == (task.action_dim,) and env.action_space.dtype == np.float64
-    np.testing.assert_allclose(env.action_space.high, task.options["max_step"])
+    np.testing.assert_allclose(env.action_space.high, task.options.max_step)
     obs, info = env.reset(seed=3)
     assert env.observation_space.contains(obs) and obs.dtype == np.float64
     np.testing.assert_array_equal(info["goal"], env.unwrapped.goal)
@@ -92,7 +92,7 @@ def test_time_limit_truncates():
 def test_out_of_range_action_is_projected_and_reported():
     env = make_rope_env("dragging", kind="free")
     env.reset(seed=1)
-    step = env.task.options["max_step"]
+    step = env.task.options.max_step
     _, _, _, _, info = env.step(np.array([3 * step, 0.0]))
     assert info["action_clipped"] is True
     np.testing.assert_allclose(info["action"], [step, 0.0])

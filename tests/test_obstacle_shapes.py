@@ -145,7 +145,7 @@ def test_sampler_makes_every_kind_apart_and_within_the_planner_limit(name, mix):
         worst = max(worst, max(len(o.primitives()) for o in obstacles))
     assert set(counts) == set(mix)
     # a blocked scene holds up to n_obstacles + 1 of them
-    assert worst * (task.options["n_obstacles"] + 1) <= CLEARANCE_MAP_MAX_PRIMITIVES
+    assert worst * (task.options.n_obstacles + 1) <= CLEARANCE_MAP_MAX_PRIMITIVES
 
 
 @pytest.mark.parametrize("name, mix", [("dragging", TABLE_MIX), ("dual", SPACE_MIX)])

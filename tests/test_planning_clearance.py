@@ -5,7 +5,7 @@ import pytest
 
 from rope_planning.planning.clearance_map import ClearanceMap
 from rope_planning.scenes import generate_scene
-from rope_planning.sim.action_sampling import action_valid
+from rope_planning.tasks.feasibility import action_valid
 from rope_planning.tasks import make_task
 
 

@@ -55,7 +55,7 @@ def test_planner_reaches_goal_in_prediction(dragging, planner):
     # the plan's predicted states are what the dynamics give for its actions, from the start
     np.testing.assert_allclose(result.planned_states, rollout(ompl.dynamics, scene.start, result.actions), atol=1e-9)
     norms = np.linalg.norm(result.actions, axis=1)
-    assert np.all(norms <= task.options["max_step"] + 1e-9)
+    assert np.all(norms <= task.options.max_step + 1e-9)
     assert result.tree_edges is not None and result.tree_edges.shape[1:] == (2, 3)
 
 
@@ -74,7 +74,7 @@ def test_plan_needs_a_bound(dragging):
 
 
 def test_planned_gripper_moves_are_collision_free(dragging):
-    from rope_planning.sim.action_sampling import action_valid
+    from rope_planning.tasks.feasibility import action_valid
 
     task, scene = dragging
     result = _planner(task, scene).plan(scene.start, math.inf, seed=0, max_extensions=BUDGET)
@@ -173,7 +173,7 @@ def test_dual_arm_plan_respects_gripper_distance():
     result = _planner(task, scene).plan(scene.start, math.inf, seed=0, max_extensions=BUDGET)
     assert result.status == "exact"
     gaps = np.linalg.norm(np.diff(task.grippers(result.planned_states), axis=1)[:, 0], axis=-1)
-    assert np.all(gaps <= task.options["max_gripper_distance"] + 1e-9)
+    assert np.all(gaps <= task.options.max_gripper_distance + 1e-9)
 
 
 def test_collision_gate_rejects_penetrating_predictions():

@@ -70,7 +70,7 @@ def test_recovery_is_invoked_when_stuck(dragging):
     assert record.n_recoveries == 4 and len(record.executed_actions) == 4
     assert models.recovery.calls == 4
     norms = np.linalg.norm(np.asarray(record.executed_actions), axis=1)
-    assert np.all(norms > 0.5 * task.options["max_step"])  # the scored recovery prefers long actions
+    assert np.all(norms > 0.5 * task.options.max_step)  # the scored recovery prefers long actions
 
 
 def test_random_recovery_and_giving_up_without_recovery(dragging):

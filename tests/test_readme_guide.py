@@ -108,4 +108,4 @@ def test_plan_uses_the_scenes_task_config(tmp_path, monkeypatch, capsys):
 
     monkeypatch.setattr(plan_cmd, "load_models", models)
     assert main(["plan", "--scene", "s.json", "--method", "no-classifier"]) == 1
-    assert seen["task"].options["max_step"] == d["task_config"]["options"]["max_step"]
+    assert seen["task"].options.max_step == d["task_config"]["options"]["max_step"]

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from rope_planning.scenes import Scene, SceneError, generate_scene
-from rope_planning.sim import RopeEnv, action_valid, sample_valid_action
+from rope_planning.sim import RopeEnv
+from rope_planning.tasks.feasibility import action_valid, sample_valid_action
 from rope_planning.tasks import make_task, task_from_config, task_names
 
 

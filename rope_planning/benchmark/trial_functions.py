@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from rope_planning.errors import RopePlanningError
+from rope_planning.tasks import task_class
 
 TrialFunction = Callable[[str, str, str, float, int], dict[str, Any]]
 BUILTIN_TRIALS = ("planner", "synthetic", "noop")
@@ -107,7 +108,8 @@ def _record(task_name: str, scene_path: str, method: str, budget_s: float, seed:
             time_spent: float, attempts: list[dict[str, Any]], n_recoveries: int) -> dict[str, Any]:
     """A dict with the keys of `rope_planning.planning.TrialRecord.to_dict()` that the report reads."""
     return {"method": method, "task": task_name, "scene_file": scene_path, "seed": seed, "budget_s": budget_s,
-            "success": final <= 0.05, "final_distance": final, "time_spent": time_spent, "attempts": attempts,
+            "success": final <= task_class(task_name).goal_tolerance, "final_distance": final,
+            "time_spent": time_spent, "attempts": attempts,
             "recoveries": [{"attempt": i} for i in range(n_recoveries)], "executed_actions": [],
             "n_attempts": len(attempts), "n_recoveries": n_recoveries}
 

@@ -21,7 +21,7 @@ import numpy as np
 from rope_planning.data.dataset_format import (FORMAT_NAME, FORMAT_VERSION, DatasetError, read_manifest,
                                                write_chunk, write_manifest)
 from rope_planning.scenes import SCENE_KINDS, generate_scene
-from rope_planning.sim.action_sampling import sample_valid_action
+from rope_planning.tasks.feasibility import sample_valid_action
 from rope_planning.sim.mjcf_builder import build_mjcf
 from rope_planning.sim.rope_env import RopeEnv
 from rope_planning.tasks import Task, task_from_config
@@ -49,7 +49,7 @@ class CollectConfig:
     def resolved_repeat_prob(self, task: Task) -> float:
         if self.repeat_prob is not None:
             return self.repeat_prob
-        return task.options["repeat_prob" if self.scenes == "free" else "repeat_prob_cluttered"]
+        return task.options.repeat_prob if self.scenes == "free" else task.options.repeat_prob_cluttered
 
 
 @functools.lru_cache(maxsize=4)
@@ -103,7 +103,7 @@ def new_manifest(task: Task, cfg: CollectConfig) -> dict[str, Any]:
         "task_config": task.config(),
         "generator": asdict(cfg) | {"repeat_prob": cfg.resolved_repeat_prob(task)},
         "sim_timestep": task.sim.timestep,
-        "action_duration": task.options["action_duration"],
+        "action_duration": task.options.action_duration,
         "state_layout": f"[{task.n_grippers} gripper xyz, {task.n_points} rope point xyz] (m)",
         "mjcf_free_space": build_mjcf(task, [], None),
         "arrays": {"states": "[n, T+1, S] float32 m", "actions": "[n, T, A] float32 m",

@@ -10,7 +10,8 @@ import numpy as np
 
 from rope_planning.errors import RopePlanningError
 from rope_planning.scenes import Scene, generate_scene
-from rope_planning.sim import RopeEnv, sample_valid_action
+from rope_planning.sim import RopeEnv
+from rope_planning.tasks.feasibility import sample_valid_action
 from rope_planning.tasks import Task
 
 
@@ -68,7 +69,7 @@ def simulate_trajectories(task: Task, kind: str, n: int, steps: int, seed: int) 
     Actions repeat the previous one with the task's `repeat_prob` (`repeat_prob_cluttered` with
     obstacles); trajectories with an unstable step are replaced by the next seed.
     """
-    repeat = task.options["repeat_prob_cluttered" if kind == "cluttered" else "repeat_prob"]
+    repeat = task.options.repeat_prob_cluttered if kind == "cluttered" else task.options.repeat_prob
     states, actions, scenes = [], [], []
     k = 0
     while len(states) < n:

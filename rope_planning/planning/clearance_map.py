@@ -1,8 +1,8 @@
 """Fast, exact gripper-motion validity for many candidate actions at once.
 
 A gripper action is valid when the task's constraints hold at the target and a sphere of radius
-`gripper_clearance(task)` swept along the straight gripper path touches no obstacle (the same rule as
-`rope_planning.sim.action_valid`, which uses python-fcl one sphere at a time). Here the obstacles'
+`task.gripper_clearance` swept along the straight gripper path touches no obstacle (the same rule as
+`rope_planning.tasks.feasibility.action_valid`, which uses python-fcl one sphere at a time). Here the obstacles'
 signed distance is precomputed on a grid over the workspace; since a signed distance is 1-Lipschitz,
 a cell centre farther than radius + half a cell diagonal from every obstacle proves the whole cell
 free, one nearer than radius - half diagonal proves it blocked, and only the few points in cells in
@@ -19,7 +19,6 @@ import numpy as np
 
 from rope_planning.geometry.obstacles import Obstacle, all_primitives
 from rope_planning.geometry.sdf import primitive_sdf
-from rope_planning.sim.action_sampling import gripper_clearance
 from rope_planning.tasks.base import Task
 
 class ClearanceMap:
@@ -29,7 +28,7 @@ class ClearanceMap:
                  path_resolution: float = 0.01):
         self.task = task
         self.obstacles = list(obstacles)
-        self.radius = gripper_clearance(task)
+        self.radius = task.gripper_clearance
         self.path_resolution = path_resolution
         max_len = float(np.max(np.abs(np.concatenate([task.action_low, task.action_high]))))
         # every gripper moves at most max_len * sqrt(3) per action; a fixed sample count keeps arrays regular

@@ -23,7 +23,7 @@ from rope_planning.geometry.sdf import scene_sdf
 from rope_planning.models.interfaces import DynamicsModel
 from rope_planning.planning.config import PlannerConfig
 from rope_planning.planning.plan_result import PlanResult, rollout
-from rope_planning.sim.action_sampling import action_valid, gripper_clearance
+from rope_planning.tasks.feasibility import action_valid
 from rope_planning.tasks.base import Task
 
 
@@ -53,7 +53,7 @@ class MppiPlanner:
         lo, hi = task.workspace
         grippers = task.grippers(states)
         violation = (np.maximum(lo - grippers, 0.0) + np.maximum(grippers - hi, 0.0)).sum(axis=(-1, -2))
-        max_gap = task.options.get("max_gripper_distance")
+        max_gap = getattr(task.options, "max_gripper_distance", None)
         if max_gap is not None and task.n_grippers == 2:
             gap = np.linalg.norm(grippers[:, 0] - grippers[:, 1], axis=-1)
             violation += np.maximum(gap - max_gap, 0.0)
@@ -61,7 +61,7 @@ class MppiPlanner:
             rope = scene_sdf(task.rope_points(states), self.obstacles)
             violation += np.maximum(task.rope.radius - rope, 0.0).sum(-1)
             grip = scene_sdf(grippers, self.obstacles)
-            violation += np.maximum(gripper_clearance(task) - grip, 0.0).sum(-1)
+            violation += np.maximum(task.gripper_clearance - grip, 0.0).sum(-1)
         return cost + self.config.collision_penalty * violation
 
     def _running_cost(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:

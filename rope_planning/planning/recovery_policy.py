@@ -8,7 +8,7 @@ import numpy as np
 
 from rope_planning.geometry.collision import CollisionWorld
 from rope_planning.models.interfaces import RecoveryModel
-from rope_planning.sim.action_sampling import sample_valid_action, sample_valid_actions
+from rope_planning.tasks.feasibility import sample_valid_action, sample_valid_actions
 from rope_planning.tasks.base import Task
 
 

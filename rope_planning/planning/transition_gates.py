@@ -39,13 +39,14 @@ class AcceptAll:
 
 
 class ClassifierGate:
-    """Accept when the reliability classifier's p(reliable) is above `threshold` (reference: 0.5).
+    """Accept when the reliability classifier's p(reliable) is above `threshold`
+    (`Task.accept_threshold`, 0.5 as in the reference).
     A learned classifier is evaluated through its numpy twin (models/fast_classifier.py) unless `fast=False`."""
 
     name = "classifier"
 
-    def __init__(self, classifier: ReliabilityClassifier, obstacles: list[Obstacle], threshold: float = 0.5,
-                 fast: bool = True):
+    def __init__(self, classifier: ReliabilityClassifier, obstacles: list[Obstacle],
+                 threshold: float = Task.accept_threshold, fast: bool = True):
         self.classifier = fast_classifier(classifier) if fast else classifier
         self.obstacles = list(obstacles)
         self.threshold = threshold

@@ -129,7 +129,7 @@ def start_problem(task: Task, obstacles: list[Obstacle], state: np.ndarray, clea
     if not obstacles:
         return ""
     world = CollisionWorld(obstacles)
-    if world.in_collision(grippers, task.rope.radius * 1.5 + clearance):
+    if world.in_collision(grippers, task.gripper_clearance + clearance):
         return "a gripper overlaps an obstacle"
     sdf = scene_sdf(task.rope_points(state), obstacles)
     if np.any(sdf < task.rope.radius * 0.5 + clearance):

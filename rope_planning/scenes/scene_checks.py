@@ -67,7 +67,7 @@ def check_task_config(cfg: Any, task_name: str) -> Task:
     sections = {
         "rope": (dataclasses.asdict(default.rope), ROPE_LIMITS),
         "sim": (dataclasses.asdict(default.sim), SIM_LIMITS),
-        "options": (default.options, default.option_limits()),
+        "options": (default.options.to_dict(), default.option_limits()),
     }
     checked: dict[str, dict[str, Any]] = {}
     for section, (defaults, limits) in sections.items():
@@ -89,7 +89,7 @@ def check_task_config(cfg: Any, task_name: str) -> Task:
         task = make_task(task_name, rope=checked.get("rope"), sim=checked.get("sim"), options=checked.get("options"))
     except (TypeError, ValueError) as e:
         raise SceneError(f"task_config: {e}") from None
-    duration = task.options.get("action_duration")
+    duration = task.options.action_duration
     if duration is not None and duration / task.sim.timestep > MAX_SUBSTEPS:
         raise SceneError(f"task_config: options.action_duration / sim.timestep = "
                          f"{duration / task.sim.timestep:.0f} physics steps per action, more than {MAX_SUBSTEPS}")

@@ -67,7 +67,7 @@ def build_mjcf(task: Task, obstacles: list[Obstacle], start_state: np.ndarray | 
     ]
     floor = task.floor_height()
     if floor is not None:
-        half = task.options.get("table_half_size", 2.0)
+        half = task.table_half_size
         lines.append(f'    <geom name="floor" type="plane" pos="0 0 {floor}" size="{half} {half} 0.05"'
                      f' friction="{rope.friction} 0.005 0.0001" rgba="0.8 0.75 0.65 1"/>')
     for i, prim in enumerate(all_primitives(obstacles)):

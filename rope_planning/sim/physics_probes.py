@@ -230,7 +230,7 @@ def speed(task: Task, n_actions: int = 40, seed: int = 0, per_scene: int = 20) -
     """Random valid actions (repeat probability 0.7) in cluttered scenes: physics steps/s and
     actions/s of `RopeEnv.step` per core (CPU time of this process, so other jobs do not count)."""
     from rope_planning.scenes import generate_scene  # scenes builds on sim: import at call time
-    from rope_planning.sim.action_sampling import sample_valid_action
+    from rope_planning.tasks.feasibility import sample_valid_action
     from rope_planning.sim.rope_env import RopeEnv
 
     rng = np.random.default_rng(seed)
@@ -245,7 +245,7 @@ def speed(task: Task, n_actions: int = 40, seed: int = 0, per_scene: int = 20) -
             t0 = time.process_time()  # CPU time of this process: per-core rate, whatever the load
             state, *_ = env.step(action)
             sim_time += time.process_time() - t0
-            steps += max(1, int(round(task.options["action_duration"] / task.sim.timestep)))
+            steps += task.action_substeps()
             done += 1
     return {"actions_per_s": done / sim_time, "steps_per_s": steps / sim_time}
 
@@ -284,6 +284,6 @@ def run_probes(task: Task, sim: SimConfig | None = None, mus: tuple[float, ...] 
     out["cantilever_sag_free_links_m"] = cantilever(rope, dataclasses.replace(sim, bend_stiffness=0.0))["sag_m"] \
         if sim.rope_model == "chain" else out["cantilever_sag_m"]
     if speed_actions:
-        t = type(task)(rope=rope, sim=sim, **task.options)
+        t = type(task)(rope=rope, sim=sim, **task.options.to_dict())
         out.update(speed(t, speed_actions))
     return out

@@ -41,6 +41,7 @@ class StepHealth:
     stretch_end: float = float("nan")  # max relative edge stretch in the end state only
     contact_depth: float = 0.0  # m, deepest rope contact (obstacle or table) at any physics step
     gripper_depth: float = 0.0  # m, deepest gripper path point inside an obstacle or below the table
+    obstacle_contact: bool = False  # MuJoCo reported a rope-obstacle contact at some physics step
     warnings: tuple[str, ...] = ()  # MuJoCo warnings during the action (e.g. BADQACC: MuJoCo reset the sim)
 
     def stable(self, max_stretch: float, max_speed: float, max_depth: float = float("inf")) -> bool:
@@ -70,7 +71,8 @@ class RopeEnv(gymnasium.Env):
     within the task's goal tolerance, truncated after `max_episode_steps` steps (None: never), and
     `info["stable"]` false after a NaN, a MuJoCo warning (it resets a diverged simulation by itself),
     an overstretch at any physics step, a rope contact deeper than the rope radius, or a gripper
-    driven into an obstacle or below the table.
+    driven into an obstacle or below the table; `info["obstacle_contact"]` true when MuJoCo reported a
+    contact between the rope and an obstacle geom at any physics step of the action.
 
     Scenes: `reset(scene=s)` or `options={"scene": s}` uses `s`; without one, an env with a
     `scene_source(kind, seed) -> Scene` samples a new scene of `options.get("kind", scene_kind)` with
@@ -96,7 +98,7 @@ class RopeEnv(gymnasium.Env):
         self.render_mode, self.max_episode_steps = render_mode, max_episode_steps
         self.scene_source, self.scene_kind, self.human_view = scene_source, scene_kind, human_view
         self.frame_size = (width, height)
-        self.metadata = {**type(self).metadata, "render_fps": 1.0 / float(task.options["action_duration"])}
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / float(task.options.action_duration)}
         self.observation_space = observation_space(task)
         self.action_space = action_space(task)
         self._renderer: FrameRenderer | None = None
@@ -123,6 +125,9 @@ class RopeEnv(gymnasium.Env):
                                       self.task.sim.grasp_slip_window)
             self.rope = RopeHandle(self.model, self.task.rope, self.task.sim)
             self.substeps = SubstepMonitor(self.model, self.rope.seg, self._n_substeps())
+            ids = [i for i in range(self.model.ngeom)  # consecutive: mjcf_builder writes them in a row
+                   if (mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, i) or "").startswith("obstacle_")]
+            self._obstacle_geoms = (ids[0], ids[-1]) if ids else None
             self._mjcf_key = key
         self._obstacles = list(obstacles)
         self._gripper_path = GripperPathCheck(self._obstacles, self.task.floor_height())
@@ -191,6 +196,7 @@ class RopeEnv(gymnasium.Env):
         info = {"stable": health.stable(sim.max_stretch, sim.max_speed, self.task.rope.radius),
                 "stretch": health.stretch, "stretch_end": health.stretch_end, "contact_depth": health.contact_depth,
                 "gripper_depth": health.gripper_depth, "warnings": list(health.warnings),
+                "obstacle_contact": health.obstacle_contact,
                 "speed": health.speed, "penetration": health.penetration,
                 "weld_error": health.weld_error, "distance": dist,
                 "grasp_force": health.grasp_force, "dropped": health.dropped,
@@ -229,7 +235,7 @@ class RopeEnv(gymnasium.Env):
 
     # ---- physics ---------------------------------------------------------------------
     def _n_substeps(self) -> int:
-        return max(1, int(round(self.task.options["action_duration"] / self.task.sim.timestep)))
+        return self.task.action_substeps()
 
     def execute(self, action: np.ndarray) -> StepHealth:
         """Move the gripper(s) linearly to their targets over `action_duration` s, then report health
@@ -244,12 +250,18 @@ class RopeEnv(gymnasium.Env):
         path = start[None] + (np.arange(1, n + 1) / n)[:, None, None] * (target - start)[None]
         mocap, monitor = d.mocap_pos, self.substeps
         monitor.begin(d)
+        lo, hi = self._obstacle_geoms or (0, -1)  # (0, -1): no obstacle, nothing to check
+        touched = False
         for k in range(n):
             mocap[:] = path[k]
             mujoco.mj_step(m, d)
             self.grasp.update(m, d)  # the slip rule runs every physics step
             monitor.update(d)
+            if not touched and hi >= lo and d.ncon:  # contact.geom: [ncon, 2] geom ids (-1 on a flex's side)
+                g = d.contact.geom
+                touched = bool(((g >= lo) & (g <= hi)).any())
         health = self.health()
+        health.obstacle_contact = touched
         health.grasp_force, health.dropped = self.grasp.pop_peak(), self.grasp.any_dropped
         stretch, health.contact_depth, health.warnings = monitor.result(d)
         health.stretch_end, health.stretch = health.stretch, max(health.stretch, stretch)

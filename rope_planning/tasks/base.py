@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from rope_planning.tasks.options import TaskOptions
+
 
 @dataclass
 class RopeConfig:
@@ -69,28 +71,29 @@ class SimConfig:
 
 
 class Task:
-    """Base class of a registered rope task. Subclasses set the class attributes and hooks."""
+    """Base class of a registered rope task. Subclasses set the class attributes and hooks.
+
+    The task owns every task fact: its typed options (`options_type`), the goal tolerance and goal
+    point, the classifier's label threshold, the planner's accept threshold and the table size.
+    """
 
     name: str = ""
     n_grippers: int = 1
     action_dim: int = 2
-    goal_tolerance: float = 0.05  # m
+    options_type: type[TaskOptions] = TaskOptions
+    goal_tolerance: float = 0.05  # m: success when the goal point is this close to the goal
+    label_threshold: float | None = None  # m: a transition is labelled reliable when its prediction error
+    # (flattened rope vector) is below this; None: the task has none, classifier training needs `threshold=`
+    accept_threshold: float = 0.5  # the planner rejects a transition when the classifier's p(reliable) <= this
 
     def __init__(self, rope: RopeConfig | None = None, sim: SimConfig | None = None, **options: Any):
         self.rope = rope or self.default_rope()
         self.sim = sim or self.default_sim()
-        self.options = self.default_options()
-        unknown = set(options) - set(self.options)
-        if unknown:
-            raise ValueError(f"unknown option(s) for task {self.name!r}: {sorted(unknown)}")
-        self.options.update(options)
+        self.options = self.options_type.from_dict(options, self.name)
 
     # ---- configuration -------------------------------------------------------------------
     def default_rope(self) -> RopeConfig:
         return RopeConfig()
-
-    def default_options(self) -> dict[str, Any]:
-        return {}
 
     def default_sim(self) -> SimConfig:
         return SimConfig()
@@ -101,7 +104,7 @@ class Task:
             "name": self.name,
             "rope": dataclasses.asdict(self.rope),
             "sim": {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self.sim).items()},
-            "options": dict(self.options),
+            "options": self.options.to_dict(),
         }
 
     # ---- state layout --------------------------------------------------------------------
@@ -150,13 +153,22 @@ class Task:
     def action_robot_seconds(self, state: np.ndarray, action: np.ndarray) -> float:
         """Seconds a robot takes to execute `action` [A] from `state` [S] (the robot budget clock,
         planning/trial_clock.py); default: the `action_duration` option (1 s)."""
-        return float(self.options.get("action_duration", 1.0))
+        return float(self.options.action_duration)
+
+    def action_substeps(self) -> int:
+        """Simulator steps per action: `action_duration` / `sim.timestep`, at least 1."""
+        return max(1, int(round(self.options.action_duration / self.sim.timestep)))
 
     # ---- workspace and constraints -------------------------------------------------------
     @property
     def workspace(self) -> np.ndarray:
         """[2, 3] low/high bounds (m) for gripper positions; the planner's state bounds."""
         raise NotImplementedError
+
+    @property
+    def gripper_clearance(self) -> float:
+        """Sphere radius (m) of the grippers in gripper-vs-obstacle checks (1.5 rope radii)."""
+        return 1.5 * self.rope.radius
 
     def constraints_ok(self, grippers: np.ndarray, constrained: bool = True) -> bool:
         """Task constraints on gripper positions [G, 3] beyond obstacle collision."""
@@ -191,9 +203,14 @@ class Task:
         """[..., S] -> [..., 3] origin of the translation-invariant local frame."""
         raise NotImplementedError
 
+    @property
+    def goal_index(self) -> int:
+        """Index of the rope point that must reach the goal."""
+        raise NotImplementedError
+
     def goal_point(self, state: np.ndarray) -> np.ndarray:
         """[..., S] -> [..., 3] the rope point that must reach the goal."""
-        raise NotImplementedError
+        return self.rope_points(state)[..., self.goal_index, :]
 
     def goal_distance(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """Euclidean distance (m) of the goal point to the goal; [..., S], [3] -> [...]."""
@@ -220,6 +237,11 @@ class Task:
 
     def floor_height(self) -> float | None:
         """Height of a supporting table/floor plane, or None."""
+        return None
+
+    @property
+    def table_half_size(self) -> float | None:
+        """Half the side (m) of the square table the simulator builds at `floor_height`, or None."""
         return None
 
     def gripper_mocap_height(self) -> float | None:

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.tasks.base import RopeConfig, Task
+from rope_planning.tasks.options import DraggingOptions
 from rope_planning.tasks.clutter import TABLE_MIX, sample_clutter, table_obstacle
 from rope_planning.tasks.registry import register_task
 
@@ -24,38 +23,29 @@ class DraggingTask(Task):
     n_grippers = 1
     action_dim = 2
     goal_planar = True
+    options_type = DraggingOptions
+    options: DraggingOptions
+    label_threshold = 0.065  # m, the reference's (REFERENCE.md)
 
     def default_rope(self) -> RopeConfig:
         return RopeConfig(length=0.5, n_points=10, radius=0.015, mass=0.1, friction=0.6, damping=0.1)
 
-    def default_options(self) -> dict[str, Any]:
-        return {
-            "max_step": 0.15,  # m, action length limit
-            "action_duration": 1.0,  # s
-            "table_half_size": 1.2,  # m
-            "workspace_half_size": 0.8,  # m, gripper x/y bounds
-            "goal_half_size": 0.5,  # m, goal x/y sampled in [-h, h]
-            "n_obstacles": 9,
-            "repeat_prob": 0.8,  # data collection: repeat the previous action with this probability
-            "repeat_prob_cluttered": 0.7,
-        }
-
     @property
     def action_low(self) -> np.ndarray:
-        return np.full(2, -self.options["max_step"])
+        return np.full(2, -self.options.max_step)
 
     @property
     def action_high(self) -> np.ndarray:
-        return np.full(2, self.options["max_step"])
+        return np.full(2, self.options.max_step)
 
     def clip_action(self, action: np.ndarray) -> np.ndarray:
         a = np.asarray(action, dtype=float)
         n = np.linalg.norm(a, axis=-1, keepdims=True)
-        return a * np.minimum(1.0, self.options["max_step"] / np.maximum(n, 1e-12))
+        return a * np.minimum(1.0, self.options.max_step / np.maximum(n, 1e-12))
 
     def sample_action(self, rng: np.random.Generator) -> np.ndarray:
         heading = rng.uniform(-np.pi, np.pi)
-        length = rng.uniform(0.0, self.options["max_step"])
+        length = rng.uniform(0.0, self.options.max_step)
         return length * np.array([np.cos(heading), np.sin(heading)])
 
     def gripper_targets(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
@@ -66,31 +56,36 @@ class DraggingTask(Task):
 
     @property
     def workspace(self) -> np.ndarray:
-        h = self.options["workspace_half_size"]
+        h = self.options.workspace_half_size
         z = self.gripper_mocap_height()
         return np.array([[-h, -h, z], [h, h, z]])
 
     def local_origin(self, state: np.ndarray) -> np.ndarray:
         return self.grippers(state)[..., 0, :]
 
-    def goal_point(self, state: np.ndarray) -> np.ndarray:
-        return self.rope_points(state)[..., -1, :]
+    @property
+    def goal_index(self) -> int:
+        return self.n_points - 1
 
     @property
     def goal_region(self) -> np.ndarray:
-        h = self.options["goal_half_size"]
+        h = self.options.goal_half_size
         z = self.rope.radius
         return np.array([[-h, -h, z], [h, h, z]])
 
     def floor_height(self) -> float:
         return 0.0
 
+    @property
+    def table_half_size(self) -> float:
+        return float(self.options.table_half_size)
+
     def gripper_mocap_height(self) -> float:
         return self.rope.radius
 
     def sample_start(self, rng: np.random.Generator) -> np.ndarray:
         """Gripper anywhere in the inner workspace, rope lying behind it along a gently curved path."""
-        lim = 0.8 * self.options["goal_half_size"]
+        lim = 0.8 * self.options.goal_half_size
         grip = np.array([*rng.uniform(-lim, lim, 2), self.gripper_mocap_height()])
         heading = rng.uniform(-np.pi, np.pi)
         turns = np.cumsum(rng.normal(0.0, 0.15, self.n_points - 1))
@@ -102,6 +97,6 @@ class DraggingTask(Task):
 
     def sample_obstacles(self, rng: np.random.Generator) -> list[Obstacle]:
         """About `n_obstacles` obstacles on the table (kinds and sizes: tasks/clutter.py, docs/tasks.md)."""
-        lim = self.options["workspace_half_size"]
-        return sample_clutter(rng, self.options["n_obstacles"], TABLE_MIX, np.full(2, -lim), np.full(2, lim),
+        lim = self.options.workspace_half_size
+        return sample_clutter(rng, self.options.n_obstacles, TABLE_MIX, np.full(2, -lim), np.full(2, lim),
                               table_obstacle)

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.tasks.base import RopeConfig, SimConfig, Task
+from rope_planning.tasks.options import DualOptions
 from rope_planning.tasks.clutter import SPACE_MIX, sample_clutter, space_obstacle
 from rope_planning.tasks.registry import register_task
 
@@ -40,6 +39,9 @@ class DualArmTask(Task):
     name = "dual"
     n_grippers = 2
     action_dim = 6
+    options_type = DualOptions
+    options: DualOptions
+    label_threshold = 0.04  # m, the reference's (REFERENCE.md)
 
     def default_rope(self) -> RopeConfig:
         return RopeConfig(length=0.8, n_points=25, radius=0.01, mass=0.2, friction=0.6, damping=0.05)
@@ -49,38 +51,24 @@ class DualArmTask(Task):
         # docs/physics.md, "Speed").
         return SimConfig(timestep=0.006)
 
-    def default_options(self) -> dict[str, Any]:
-        return {
-            "max_step": 0.10,  # m per gripper
-            "action_duration": 1.0,  # s (0.1 m/s at full length)
-            "max_gripper_distance": 0.70,  # m (rope is 0.8 m; see docs/tasks.md)
-            "workspace_low": [0.3, -0.7, 0.45],
-            "workspace_high": [1.4, 0.7, 1.35],
-            "goal_low": [0.6, -0.4, 0.6],
-            "goal_high": [1.1, 0.4, 0.85],
-            "n_obstacles": 5,
-            "repeat_prob": 0.8,
-            "repeat_prob_cluttered": 0.7,
-        }
-
     @property
     def action_low(self) -> np.ndarray:
-        return np.full(6, -self.options["max_step"])
+        return np.full(6, -self.options.max_step)
 
     @property
     def action_high(self) -> np.ndarray:
-        return np.full(6, self.options["max_step"])
+        return np.full(6, self.options.max_step)
 
     def clip_action(self, action: np.ndarray) -> np.ndarray:
         a = np.asarray(action, dtype=float).reshape(*np.shape(action)[:-1], 2, 3)
         n = np.linalg.norm(a, axis=-1, keepdims=True)
-        a = a * np.minimum(1.0, self.options["max_step"] / np.maximum(n, 1e-12))
+        a = a * np.minimum(1.0, self.options.max_step / np.maximum(n, 1e-12))
         return a.reshape(*a.shape[:-2], 6)
 
     def sample_action(self, rng: np.random.Generator) -> np.ndarray:
         d = rng.normal(size=(2, 3))
         d /= np.linalg.norm(d, axis=1, keepdims=True)
-        return (d * rng.uniform(0.0, self.options["max_step"], (2, 1))).reshape(6)
+        return (d * rng.uniform(0.0, self.options.max_step, (2, 1))).reshape(6)
 
     def gripper_targets(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
         return self.grippers(state) + self.clip_action(action).reshape(2, 3)
@@ -95,22 +83,23 @@ class DualArmTask(Task):
 
     @property
     def workspace(self) -> np.ndarray:
-        return np.array([self.options["workspace_low"], self.options["workspace_high"]], dtype=float)
+        return np.array([self.options.workspace_low, self.options.workspace_high], dtype=float)
 
     def constraints_ok(self, grippers: np.ndarray, constrained: bool = True) -> bool:
         if not super().constraints_ok(grippers):
             return False
-        return bool(np.linalg.norm(grippers[0] - grippers[1]) <= self.options["max_gripper_distance"])
+        return bool(np.linalg.norm(grippers[0] - grippers[1]) <= self.options.max_gripper_distance)
 
     def local_origin(self, state: np.ndarray) -> np.ndarray:
         return self.rope_points(state).mean(axis=-2)
 
-    def goal_point(self, state: np.ndarray) -> np.ndarray:
-        return self.rope_points(state)[..., self.n_points // 2, :]
+    @property
+    def goal_index(self) -> int:
+        return self.n_points // 2
 
     @property
     def goal_region(self) -> np.ndarray:
-        return np.array([self.options["goal_low"], self.options["goal_high"]], dtype=float)
+        return np.array([self.options.goal_low, self.options.goal_high], dtype=float)
 
     def sample_start(self, rng: np.random.Generator) -> np.ndarray:
         center = np.array([rng.uniform(0.7, 1.0), rng.uniform(-0.25, 0.25), rng.uniform(0.95, 1.1)])
@@ -124,5 +113,5 @@ class DualArmTask(Task):
     def sample_obstacles(self, rng: np.random.Generator) -> list[Obstacle]:
         """About `n_obstacles` boxes, poles, hooks, bars and rings (tasks/clutter.py, docs/tasks.md)."""
         lo, hi = self.workspace
-        return sample_clutter(rng, self.options["n_obstacles"], SPACE_MIX, lo[:2] + 0.1, hi[:2] - 0.1,
+        return sample_clutter(rng, self.options.n_obstacles, SPACE_MIX, lo[:2] + 0.1, hi[:2] - 0.1,
                               space_obstacle)

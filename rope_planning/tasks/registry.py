@@ -20,12 +20,17 @@ def task_names() -> list[str]:
     return sorted(_REGISTRY)
 
 
+def task_class(name: str) -> type[Task]:
+    """The registered class of task `name` (its class-level facts: tolerances, thresholds)."""
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown task {name!r} (registered: {', '.join(task_names())})")
+    return _REGISTRY[name]
+
+
 def make_task(name: str, rope: dict[str, Any] | RopeConfig | None = None,
               sim: dict[str, Any] | SimConfig | None = None, options: dict[str, Any] | None = None) -> Task:
     """Build a registered task; `rope`/`sim`/`options` override its defaults (as in `Task.config()`)."""
-    if name not in _REGISTRY:
-        raise ValueError(f"unknown task {name!r} (registered: {', '.join(task_names())})")
-    cls = _REGISTRY[name]
+    cls = task_class(name)
     if isinstance(rope, dict):
         base = cls().rope.__dict__ | rope
         rope = RopeConfig(**base)

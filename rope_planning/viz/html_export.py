@@ -50,7 +50,7 @@ def add_panels(vis: meshcat.Visualizer, task: Task, legend: tuple[str, ...], inf
     window.css = PANEL_CSS
     window.overlay = legend_html(legend) + info_html(info) + (TREE_TOGGLE if tree else "")
     if states is not None and len(states) > 1:
-        step = float(task.options.get("action_duration", 1.0))
+        step = float(task.options.action_duration)
         window.script = clock_script(fps, step, task.goal_distance(states, scene.goal))
 
 

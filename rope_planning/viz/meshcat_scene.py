@@ -73,7 +73,7 @@ def draw_environment(vis: meshcat.Visualizer, task: Task, obstacles: list[Obstac
     vis["/Grid"].set_property("visible", False)
     floor = task.floor_height()
     if floor is not None:
-        half = float(task.options.get("table_half_size", 1.0))
+        half = task.table_half_size
         world["table"].set_object(g.Box([2 * half, 2 * half, TABLE_THICKNESS]), _material(TABLE_COLOR))
         world["table"].set_transform(_pose(np.array([0.0, 0.0, floor - TABLE_THICKNESS / 2])))
         vis["/Axes"].set_property("visible", False)
@@ -126,22 +126,14 @@ def rope_poses(task: Task, state: np.ndarray) -> dict[str, tuple[np.ndarray, lis
     return poses
 
 
-def _goal_point_index(task: Task) -> int | None:
-    """Index of the rope point that is the task's goal point, or None if it is not a rope point."""
-    probe = np.arange(task.state_dim, dtype=float)
-    hits = np.flatnonzero(np.all(task.rope_points(probe) == task.goal_point(probe), axis=1))
-    return int(hits[0]) if len(hits) else None
-
-
 def draw_rope(vis: meshcat.Visualizer, task: Task, state: np.ndarray) -> None:
     """Rope as spheres joined by cylinders (rope radius), grippers as red spheres, placed at `state` [S]."""
     vis["rope"].delete()
     vis["grippers"].delete()
     r = task.rope.radius
-    goal_index = _goal_point_index(task)
     link = g.Cylinder(1.0, r)
     for i in range(task.n_points):
-        tip = i == goal_index
+        tip = i == task.goal_index
         vis[f"rope/point_{i:02d}"].set_object(
             g.Sphere(1.35 * r if tip else r), _material(ROPE_GOAL_POINT_COLOR if tip else ROPE_COLOR))
     for i in range(task.n_points - 1):
