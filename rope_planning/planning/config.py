@@ -13,7 +13,9 @@ from rope_planning.errors import RopePlanningError
 from rope_planning.models.config import _check_types as check_field_types  # the rules `train` applies
 from rope_planning.models.config import apply_overrides
 
-PLANNER_NAMES = ("RRT", "KPIECE1", "EST")  # the OMPL control planners offered
+OMPL_PLANNERS = ("RRT", "KPIECE1", "EST")  # the OMPL control planners offered
+# and the batched RRT in numpy (planning/batched_rrt.py): many children per model call
+PLANNER_NAMES = OMPL_PLANNERS + ("batched_rrt",)
 # Known to OMPL but not offered, with the reason (refused in one line naming it).
 NOT_OFFERED_PLANNERS = {"SST": "ompl 2.0.1's Python bindings declare control.SST without a constructor"}
 BUDGET_KINDS = ("robot", "wall", "extensions")  # planning/trial_clock.py
@@ -24,13 +26,15 @@ LEGACY_BUDGET_KINDS = {"time": "wall"}  # older configs and run headers
 class PlannerConfig:
     """Everything the plan-execute-recover loop can be tuned by. Units: seconds and metres."""
 
-    planner: str = "RRT"  # OMPL control planner: RRT, KPIECE1, EST (SST: not constructible in ompl 2.0.1)
+    # OMPL control planner RRT, KPIECE1, EST (SST: not constructible in ompl 2.0.1), or batched_rrt
+    planner: str = "RRT"
     accept_threshold: float = 0.5  # a transition is rejected when p(reliable) <= this
     max_consecutive_rejections: int = 32  # "not progressing" after this many rejected extensions in a row
     goal_bias: float = 0.05
     # k controls evaluated in one batched model call per extension; measured slower than k = 1 to a plan
     # (docs/performance.md), kept as an option
     candidates_per_extension: int = 1
+    batch_size: int = 64  # batched_rrt: samples (extensions) per round, one model and one gate call each round
     min_control_steps: int = 1  # one OMPL control lasts this many task actions ...
     max_control_steps: int = 1  # ... up to this many (candidates > 1 needs max_control_steps == 1)
     attempt_time_s: float = 60.0  # planning limit of one attempt (s of the budget clock; also capped by the budget)
@@ -78,6 +82,12 @@ class PlannerConfig:
         if self.candidates_per_extension > 1 and self.max_control_steps > 1:
             raise RopePlanningError("candidates_per_extension > 1 needs max_control_steps == 1 "
                                     "(a candidate replaces the control of a one-step edge)")
+        if self.batch_size < 1:
+            raise RopePlanningError(f"batch_size must be >= 1, got {self.batch_size}")
+        if self.planner == "batched_rrt" and (self.candidates_per_extension > 1 or self.max_control_steps > 1):
+            raise RopePlanningError("planner batched_rrt grows one-step edges from one control per sample: it "
+                                    "needs candidates_per_extension == 1 and max_control_steps == 1 (batch_size "
+                                    "sets its batch)")
         self.budget_kind = LEGACY_BUDGET_KINDS.get(self.budget_kind, self.budget_kind)
         if self.budget_kind not in BUDGET_KINDS:
             raise RopePlanningError(f"unknown budget_kind {self.budget_kind!r} (choose from {', '.join(BUDGET_KINDS)})")

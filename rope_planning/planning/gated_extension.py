@@ -6,6 +6,8 @@ state of the rest in one batched dynamics call, asks the gate which transitions 
 the first accepted one (OMPL's own control first, so k = 1 is the plain gated RRT). Predicted gripper
 positions are replaced by the grippers' exact targets (position control). An extension in
 which every valid candidate was rejected by the gate counts towards "not progressing".
+`extend_batch` is the same step for many (state, action) rows at once (planning/batched_rrt.py), and
+`record` books its outcomes in row order as that many one-candidate extensions.
 
 A learned dynamics model is evaluated through its numpy twin (models/fast_inference.py: same
 predictions to float32 rounding, several times cheaper at batch 1); `fast=False` keeps the torch path.
@@ -20,9 +22,13 @@ import numpy as np
 from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.models.fast_inference import fast_dynamics
 from rope_planning.models.interfaces import DynamicsModel
+from rope_planning.planning.batched_validity import check_many
 from rope_planning.planning.clearance_map import ClearanceMap
 from rope_planning.planning.transition_gates import TransitionGate
 from rope_planning.tasks.base import Task
+
+
+ACCEPTED, REJECTED, INVALID = 0, 1, 2  # outcomes of one row of `GatedExtender.extend_batch`
 
 
 @dataclass
@@ -131,3 +137,47 @@ class GatedExtender:
         st.accepted += 1
         st.consecutive_rejections = 0
         return pred[j], cands[j]
+
+    def extend_batch(self, states: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One-candidate extensions of rows states [K, S] by actions [K, A] in one validity check, one
+        model call and one gate call -> (next states [K, S], NaN where not accepted; outcome [K]
+        (ACCEPTED, REJECTED by the gate, INVALID motion or prediction); the clipped actions [K, A]).
+        Counts only `candidates`; `record` books the outcomes."""
+        actions = self.task.clip_action(np.asarray(actions, dtype=float))
+        out = np.full(states.shape, np.nan)
+        outcome = np.full(len(states), INVALID, dtype=np.int8)
+        valid, targets = check_many(self.clearance, states, actions)
+        idx = np.flatnonzero(valid)
+        if not len(idx):
+            return out, outcome, actions
+        self.stats.candidates += len(idx)
+        pred, disagreement = self.predict(states[idx], actions[idx])
+        pred = self.exact_grippers(pred, targets[idx])
+        sane = ((pred >= self.state_low) & (pred <= self.state_high)).all(axis=1)
+        idx, pred = idx[sane], pred[sane]
+        if not len(idx):
+            return out, outcome, actions
+        accepted = np.asarray(self.gate.accept(states[idx], actions[idx], pred,
+                                               None if disagreement is None else disagreement[sane]), dtype=bool)
+        outcome[idx] = np.where(accepted, ACCEPTED, REJECTED)
+        out[idx[accepted]] = pred[accepted]
+        return out, outcome, actions
+
+    def record(self, outcomes: np.ndarray) -> int:
+        """Book `outcomes` [K] in order as K extensions; stop at the one that makes the search "not
+        progressing" -> how many were booked (the rows after it never happened)."""
+        st = self.stats
+        for i, o in enumerate(outcomes.tolist()):
+            st.extensions += 1
+            if o == ACCEPTED:
+                st.accepted += 1
+                st.consecutive_rejections = 0
+            elif o == REJECTED:
+                st.rejected += 1
+                st.consecutive_rejections += 1
+                st.max_consecutive_rejections = max(st.max_consecutive_rejections, st.consecutive_rejections)
+                if self.not_progressing:
+                    return i + 1
+            else:
+                st.invalid += 1
+        return len(outcomes)

@@ -76,6 +76,11 @@ def _random_recovery(ctx: MethodContext) -> RecoveryPolicy:
 
 
 def _ompl(ctx: MethodContext, dynamics: DynamicsModel, gate: TransitionGate) -> Planner:
+    """The tree planner `config.planner` names: an OMPL one, or the batched RRT."""
+    if ctx.config.planner == "batched_rrt":
+        from rope_planning.planning.batched_rrt import BatchedRrtPlanner
+
+        return BatchedRrtPlanner(ctx.task, ctx.scene.obstacles, ctx.scene.goal, dynamics, gate, ctx.config)
     from rope_planning.planning.ompl_planner import OmplPlanner  # OMPL is imported only when used
 
     return OmplPlanner(ctx.task, ctx.scene.obstacles, ctx.scene.goal, dynamics, gate, ctx.config)

@@ -136,6 +136,9 @@ class OmplPlanner:
                  gate: TransitionGate, config: PlannerConfig, clearance: ClearanceMap | None = None):
         self.task = task
         self.obstacles = list(obstacles)
+        if config.planner not in PLANNERS:
+            raise RopePlanningError(f"planner {config.planner} is not an OMPL planner (batched_rrt: "
+                                    f"planning.batched_rrt.BatchedRrtPlanner)")
         self.goal = np.asarray(goal, dtype=float)
         self.dynamics = dynamics
         self.config = config
