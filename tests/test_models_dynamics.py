@@ -11,7 +11,8 @@ from rope_planning.models.checkpoint import save_checkpoint
 from rope_planning.models.config import ConfigError, config_to_dict, load_config
 from rope_planning.models.dynamics import DynamicsNet, LearnedDynamics, rollout
 from rope_planning.models.dynamics_evaluation import evaluate_dynamics
-from rope_planning.models.dynamics_training import calibrate_variance, train_dynamics
+from rope_planning.models.dynamics_training import (calibrate_variance, fit_normalizers, make_windows, rollout_loss,
+                                                   train_dynamics)
 from rope_planning.models.metrics import gaussian_nll
 from rope_planning.models.interfaces import DynamicsModel
 from rope_planning.models.networks import EnsembleMLP
@@ -200,3 +201,19 @@ def test_pe_evaluation_reports_calibrated_and_raw_figures(pe, free, cluttered):
     figs = evaluate_dynamics(pe, free, cluttered, horizon=3)
     for key in ("nll", "nll_uncalibrated", "within_1sigma_uncalibrated", "ood_auroc", "ood_auroc_total_variance"):
         assert np.isfinite(figs[key]), key
+
+
+def test_pe_detached_nll_trains_only_the_log_variance_head(free):
+    model = LearnedDynamics(free.task, load_config("dynamics", "dynamics_pe", ["hidden=[16]", "ensemble_size=2"]))
+    fit_normalizers(model, free)
+    with torch.no_grad():
+        model.net.mlp.weights[-1].normal_(0.0, 0.1)  # not the zero-motion start: every path carries gradient
+    w = make_windows(free, 1, False)  # one step: the mean reaches the NLL only through the error
+    grads = {}
+    for detach in (False, True):
+        model.config.nll_detach_mean = detach
+        model.net.zero_grad()
+        rollout_loss(model.net, model.frame, w, np.arange(8)).backward()
+        grads[detach] = model.net.mlp.weights[-1].grad.clone()
+    assert grads[False][..., :33].abs().max() > 0 and (grads[True][..., :33] == 0).all()
+    torch.testing.assert_close(grads[True][..., 33:], grads[False][..., 33:])

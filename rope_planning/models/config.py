@@ -67,6 +67,7 @@ class DynamicsConfig:
     max_log_var: float = 2.0
     nll_steps: int = 0  # pe: rollout steps scored by the Gaussian NLL (0 = every step of train.horizon)
     mse_weight: float = 0.0  # pe: weight of the members' rollout MSE (every step) added to the NLL
+    nll_detach_mean: bool = False  # pe: the NLL trains only the log-variance head (the means: the MSE)
     calibrate: bool = True  # pe: fit one variance scale per coordinate on the validation split
     train: TrainConfig = field(default_factory=TrainConfig)
 

@@ -45,7 +45,8 @@ def rollout_loss(net: DynamicsNet, frame: Frame, data: WindowData, idx: np.ndarr
     """Mean over members, windows, steps and coordinates of the squared error in units of the
     output normalisation (MSE), or of the Gaussian negative log-likelihood for `gaussian`.
     `pe`: NLL of the first `nll_steps` rollout steps (0 = all) + `mse_weight` x the rollout MSE of
-    the means + PETS' 0.01 x (max - min) log-variance bound penalty (mean over coordinates).
+    the means + PETS' 0.01 x (max - min) log-variance bound penalty (mean over coordinates); with
+    `nll_detach_mean` the NLL sees the errors as constants (it trains the log-variance head only).
     Each ensemble member rolls out on its own (on its mean); MC dropout trains one sample per window."""
     cfg = net.config
     pred, log_vars = rollout(net, frame, data.starts[idx], data.actions[idx], env_fn, cfg.members)
@@ -53,7 +54,8 @@ def rollout_loss(net: DynamicsNet, frame: Frame, data: WindowData, idx: np.ndarr
     if cfg.variant not in ("gaussian", "pe"):
         return (err ** 2).mean()
     log_var = torch.stack(log_vars, dim=2)
-    nll = 0.5 * (log_var + err ** 2 * torch.exp(-log_var))
+    sq = err.detach() ** 2 if cfg.variant == "pe" and cfg.nll_detach_mean else err ** 2
+    nll = 0.5 * (log_var + sq * torch.exp(-log_var))
     if cfg.variant == "gaussian":
         return nll.mean()
     loss = nll[:, :, : cfg.nll_steps or None].mean() + 0.01 * (net.log_var_max - net.log_var_min).mean()
