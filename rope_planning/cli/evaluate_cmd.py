@@ -32,6 +32,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="the dynamics' training data, for the nearest-neighbour baseline (default: recorded)")
     c.add_argument("--bootstrap", type=nonnegative_int, default=1000,
                    help="trajectory-bootstrap resamples for the 95 %% intervals (0: none; default 1000)")
+    c.add_argument("--label-horizon", type=positive_int,
+                   help="open-loop steps per labelled window (default: the classifier's training horizon)")
     c.set_defaults(func=run_classifier)
 
     r = kinds.add_parser("recovery", help="escape rate of the network's action vs a random valid action and "
@@ -121,7 +123,7 @@ def run_classifier(args: argparse.Namespace) -> int:
     clf = load_classifier(args.run, data.task, dynamics).to(device)
     free_path = args.free_data or run_info(dependency(args.run, "dynamics", args.dynamics)).get("data")
     free = load_trajectories(free_path) if free_path and Path(free_path).exists() else None
-    return _report(evaluate_classifier(clf, dynamics, data, free, args.bootstrap), args.json)
+    return _report(evaluate_classifier(clf, dynamics, data, free, args.bootstrap, args.label_horizon), args.json)
 
 
 def run_recovery(args: argparse.Namespace) -> int:

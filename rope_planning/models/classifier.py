@@ -22,7 +22,8 @@ from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.models.checkpoint import CheckpointedModel, restore_checkpoint
 from rope_planning.models.checkpoint_checks import check_trained_with
 from rope_planning.models.config import ClassifierConfig, config_from_dict
-from rope_planning.models.features import default_grid, occupancy_features, points, sdf_at_points, to_local
+from rope_planning.models.features import (contact_feature_dim, contact_features, default_grid, occupancy_features,
+                                           points, sdf_at_points, to_local)
 from rope_planning.models.networks import EnsembleMLP, Normalizer
 from rope_planning.tasks import Task
 
@@ -99,7 +100,8 @@ class LearnedClassifier(CheckpointedModel):
     def vector_dim(self) -> int:
         s, a, p = self.task.state_dim, self.task.action_dim, self.task.n_grippers + self.task.n_points
         env = 2 * p * (4 if self.config.sdf_gradient else 1) if self.config.encoder == "sdf" else 0
-        return 2 * s + a + env + (1 if self.config.use_disagreement else 0)
+        contact = contact_feature_dim(self.task) if self.config.contact_features else 0
+        return 2 * s + a + env + contact + (1 if self.config.use_disagreement else 0)
 
     def features(self, states: np.ndarray, actions: np.ndarray, predicted: np.ndarray, obstacles: Any,
                  disagreement: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
@@ -116,6 +118,8 @@ class LearnedClassifier(CheckpointedModel):
             parts.append(sdf_at_points(both, obstacles, self.config.sdf_gradient))
         else:
             grid = occupancy_features(self.task, states, predicted, obstacles, self.grid_shape, self.grid_resolution)
+        if self.config.contact_features:
+            parts.append(contact_features(self.task, states, predicted, obstacles, self.config.contact_margin))
         if self.config.use_disagreement:
             if disagreement is None:
                 if self.dynamics is None:

@@ -121,11 +121,14 @@ def classifier_probabilities(clf: LearnedClassifier, lt: LabeledTransitions) -> 
 
 
 def evaluate_classifier(clf: LearnedClassifier, dynamics: Any, data: TrajectorySet,
-                        free: TrajectorySet | None = None, n_resamples: int = 1000) -> dict[str, Any]:
+                        free: TrajectorySet | None = None, n_resamples: int = 1000,
+                        label_horizon: int | None = None) -> dict[str, Any]:
     """Classifier and baseline figures on the held-out constrained transitions of `data`, with
-    trajectory-bootstrap intervals (`n_resamples` = 0: none)."""
+    trajectory-bootstrap intervals (`n_resamples` = 0: none); windows of `label_horizon` open-loop
+    steps (None: the classifier's training horizon)."""
     data_eval, was_training = held_out(clf, data)
-    lt = label_transitions(dynamics, data_eval, clf.threshold, clf.config.start_threshold, clf.config.label_horizon)
+    horizon = label_horizon or clf.config.label_horizon
+    lt = label_transitions(dynamics, data_eval, clf.threshold, clf.config.start_threshold, horizon)
     probs, raw = classifier_probabilities(clf, lt)
     labels = lt.label
     dis = best_threshold_report(labels, -lt.disagreement)
@@ -135,7 +138,7 @@ def evaluate_classifier(clf: LearnedClassifier, dynamics: Any, data: TrajectoryS
     out: dict[str, Any] = {
         "task": clf.task.name, "encoder": clf.config.encoder, "threshold_m": clf.threshold,
         "dataset_id": data.dataset_id, "held_out_split": was_training, "trajectories": len(data_eval),
-        "classifier": classification_report(labels, probs),
+        "label_horizon": horizon, "classifier": classification_report(labels, probs),
         "classifier_uncalibrated": classification_report(labels, raw),
         "calibration": clf.calibration,
         "reliability_diagram": reliability_bins(labels, probs),

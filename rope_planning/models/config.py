@@ -106,6 +106,8 @@ class ClassifierConfig:
     downsample: bool = True  # balance by down-sampling the majority class (else class weights only)
     dropout: float = 0.0
     calibrate: bool = True  # Platt scaling on the validation trajectories, folded into the last layer
+    contact_features: bool = False  # features.contact_features: distance change, segment minimum, near flags
+    contact_margin: float = 0.03  # m: "near an obstacle" for the contact features
     train: TrainConfig = field(default_factory=lambda: TrainConfig(val_fraction=0.2))
 
     def __post_init__(self) -> None:

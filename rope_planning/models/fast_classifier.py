@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from rope_planning.models.fast_inference import NumpyEnsembleMLP, _fold_input, _numpy, origin_matrix
-from rope_planning.models.features import points, sdf_at_points
+from rope_planning.models.features import contact_feature_dim, contact_features, points, sdf_at_points
 
 
 class FastClassifier:
@@ -29,7 +29,10 @@ class FastClassifier:
         w0[:, :S] = np.einsum("ij,kjh->kih", np.eye(S) - frame, wx) - np.einsum("ij,kjh->kih", frame, wp)
         self.mlp = NumpyEnsembleMLP([(w0, b0), *layers[1:]])
         self._in = {}
-        self._env = (2 * S + A, self.mlp.in_dim - (1 if self.use_disagreement else 0))
+        self.contact, self.margin = cfg.contact_features, cfg.contact_margin
+        end = self.mlp.in_dim - (1 if self.use_disagreement else 0)
+        self._contact = end - (contact_feature_dim(self.task) if self.contact else 0)
+        self._env = (2 * S + A, self._contact)
 
     @property
     def task_name(self) -> str:
@@ -57,6 +60,9 @@ class FastClassifier:
             both = np.concatenate([points(self.task, np.asarray(states, dtype=np.float64)),
                                    points(self.task, np.asarray(predicted, dtype=np.float64))], axis=1)
             inp[:, e0:e1] = sdf_at_points(both, obstacles, self.gradient)
+        if self.contact:
+            inp[:, self._contact:self._contact + contact_feature_dim(self.task)] = contact_features(
+                self.task, states, predicted, obstacles, self.margin)
         if self.use_disagreement:
             if disagreement is None:
                 disagreement = self.model.features(states, actions, predicted, obstacles)[0][:, -1]

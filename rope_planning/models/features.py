@@ -172,3 +172,32 @@ def occupancy_features(task: Task, states: np.ndarray, predicted: np.ndarray, ob
         bi, pi = np.nonzero(inside)
         grid[bi, ch, idx[bi, pi, 0], idx[bi, pi, 1], idx[bi, pi, 2]] = 1.0
     return grid
+
+
+SEGMENT_FRACTIONS = (0.25, 0.5, 0.75)  # samples along each point's straight path s -> s'
+CONTACT_SCALARS = 6
+
+
+def contact_feature_dim(task: Task) -> int:
+    return 4 * (task.n_grippers + task.n_points) + CONTACT_SCALARS
+
+
+def contact_features(task: Task, states: np.ndarray, predicted: np.ndarray, obstacles: Any,
+                     margin: float) -> np.ndarray:
+    """Features of the contact a transition s -> s' makes, states / predicted [B, S] -> [B, 4P + 6]
+    float32 (P = grippers + rope points; distances in m, capped at SDF_CAP):
+    per point the change of signed distance d(s') - d(s), the minimum along the straight segment
+    (a swept-volume proxy), and whether d(s) and d(s') are below `margin`; then over the rope the
+    minimum d at s, at s' and along the segments, the number of points within `margin` at s and
+    at s', and the summed penetration max(0, radius - d(s')) of the predicted rope."""
+    cur = points(task, np.asarray(states, dtype=np.float64))
+    nxt = points(task, np.asarray(predicted, dtype=np.float64))
+    frac = np.asarray((0.0, 1.0, *SEGMENT_FRACTIONS))[None, :, None, None]
+    query = cur[:, None] + frac * (nxt - cur)[:, None]  # [B, 2 + K, P, 3]
+    d = _grouped_sdf(query, per_sample_obstacles(obstacles, len(cur)))
+    d0, d1, seg = d[:, 0], d[:, 1], d.min(axis=1)
+    rope = slice(task.n_grippers, None)
+    scalars = np.stack([d0[:, rope].min(1), d1[:, rope].min(1), seg[:, rope].min(1),
+                        (d0[:, rope] < margin).sum(1), (d1[:, rope] < margin).sum(1),
+                        np.maximum(task.rope.radius - d1[:, rope], 0.0).sum(1)], axis=1)
+    return np.concatenate([d1 - d0, seg, d0 < margin, d1 < margin, scalars], axis=1).astype(np.float32)
