@@ -61,6 +61,7 @@ def test_escape_figures_report_rates_ratio_and_mcnemar():
     fig = escape_figures({"network": net, "random": rnd})
     assert fig["escape_rate_network"] == 0.6 and fig["escape_rate_random"] == 0.2
     assert fig["ratio_network_random"] == pytest.approx(3.0)
+    assert (fig["pairs_network_not_random"], fig["pairs_random_not_network"]) == (10, 2)
     assert fig["mcnemar_p_network_gt_random"] == pytest.approx(79 / 4096)
     assert fig["ratio_network_random_ci_low"] < 3.0 < fig["ratio_network_random_ci_high"]
 

@@ -93,7 +93,7 @@ def escape_figures(outcomes: dict[str, np.ndarray], baseline: str = "random", n_
         rate_base = float(np.mean(base))
         fig.update({f"ratio_{name}_{baseline}": float(np.mean(x)) / rate_base if rate_base else float("inf"),
                     f"ratio_{name}_{baseline}_ci_low": lo, f"ratio_{name}_{baseline}_ci_high": hi,
-                    f"discordant_{name}_only": b, f"discordant_{baseline}_only_vs_{name}": c,
+                    f"pairs_{name}_not_{baseline}": b, f"pairs_{baseline}_not_{name}": c,
                     f"mcnemar_p_{name}_gt_{baseline}": mcnemar_exact(b, c)})
     return fig
 
