@@ -1,4 +1,5 @@
-"""Finding the runs a model run depends on: explicit option, recorded path, or sibling directory."""
+"""Run directories as the unit of reuse: a model run names the runs it was trained against (their path
+and checksum, in its config.yaml), and training refuses to mix up two runs in one directory."""
 
 from __future__ import annotations
 
@@ -25,17 +26,34 @@ def run_info(run: str | Path) -> dict[str, Any]:
 
 
 def dependency(run: str | Path, name: str, explicit: Path | None) -> Path:
-    """The `name` run ("dynamics", "classifier") that `run` was trained with."""
+    """The `name` run ("dynamics", "classifier") that `run` was trained against: `explicit` when
+    given, else the run its config.yaml names (`name`: path), which must hold the checkpoint whose
+    SHA-256 it records (`{name}_sha256`). RopePlanningError, one line, when the named run is missing
+    or holds another checkpoint; nothing else (no sibling directory) is tried."""
     if explicit is not None:
         return explicit
-    recorded = run_info(run).get(name)
-    if recorded and Path(recorded).exists():
-        return Path(recorded)
-    base = Path(run) if Path(run).is_dir() else Path(run).parent
-    sibling = base.parent / name
-    if sibling.exists():
-        return sibling
-    raise RopePlanningError(f"cannot find the {name} run of {run}: pass --{name} RUN")
+    info = run_info(run)
+    recorded, want = info.get(name), info.get(f"{name}_sha256")
+    if not recorded or not want:
+        raise RopePlanningError(f"{run} does not name the {name} run it was trained against (its config.yaml "
+                                f"has no {name!r} and {name}_sha256): pass --{name} RUN")
+    named = Path(recorded)
+    try:
+        found = recorded_checksum(named)
+    except RopePlanningError:
+        raise RopePlanningError(f"the {name} run {named} that {run} was trained against is missing: pass "
+                                f"--{name} RUN") from None
+    if found != want:
+        raise RopePlanningError(f"the {name} run {named} holds another model (sha256 {str(found)[:12]}, {run} was "
+                                f"trained against {str(want)[:12]}): pass --{name} RUN")
+    return named
+
+
+def recorded_checksum(run: str | Path) -> str | None:
+    """The SHA-256 a run's checkpoint header records (its identity), without loading the weights."""
+    from rope_planning.models.checkpoint import read_metadata  # lazy: torch
+
+    return read_metadata(run).get("sha256")
 
 
 RUN_FILES = ("config.yaml", "metrics.jsonl", "model.safetensors")
