@@ -59,6 +59,9 @@ def test_html_csv_and_ompl_log(run_dir, tmp_path, capsys):
     assert len(replays) == 4 and all(r for r in replays)
     for label in ("rope", "gripper", "obstacle", "goal region", "executed path"):
         assert label in text
+    for section in ("Plan fidelity", "Time to success", "Scenes"):  # with the threshold and time plots
+        assert f"<h2>{section}</h2>" in text
+    assert text.count("<svg") >= 2 and text.count("&#10003;") + text.count("&#10007;") == 4
     rows = list(csv.DictReader(table.open()))
     assert sorted((r["scene"], r["method"]) for r in rows) == [(s, m) for s in ("scene_000", "scene_001")
                                                                 for m in sorted(METHODS)]
@@ -67,6 +70,7 @@ def test_html_csv_and_ompl_log(run_dir, tmp_path, capsys):
         rec = records[(r["scene"], r["method"])]
         assert float(r["final_distance_m"]) == rec["final_distance"] and (r["success"] == "True") == rec["success"]
         assert int(r["executed_actions"]) == len(rec["executed_actions"])
+        assert int(r["contact_actions"]) == sum(rec["obstacle_contacts"]) and r["record_format"] == "2"
     ompl_stats = pytest.importorskip("ompl._benchmark_statistics")
     db = tmp_path / "b.db"
     ompl_stats.readBenchmarkLog(str(db), [str(log)], False)

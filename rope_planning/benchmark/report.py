@@ -1,4 +1,5 @@
-"""Summarise a benchmark run: per-method table, paired tests against a baseline, success curves."""
+"""Summarise a benchmark run: per-method table, paired tests against a baseline, success curves, the
+plan-fidelity figures (benchmark/plan_fidelity.py), time to success and the per-scene table."""
 
 from __future__ import annotations
 
@@ -10,8 +11,11 @@ from typing import Any
 
 import numpy as np
 
+from rope_planning.benchmark.plan_fidelity import TrialFidelity, summarize_fidelity, trial_fidelity
 from rope_planning.benchmark.runner import RUN_MANIFEST, TRIALS_FILE
+from rope_planning.benchmark.scene_table import scene_table
 from rope_planning.benchmark.statistics import compare_paired, success_curve, wilson_interval
+from rope_planning.benchmark.time_to_success import success_times
 from rope_planning.benchmark.trial_log import TrialLog
 from rope_planning.errors import RopePlanningError
 
@@ -44,6 +48,7 @@ class Trial:
     attempts: int
     recoveries: int
     dropped: bool = False  # stop reason "dropped": a failure whatever the distance (final_distance inf)
+    fidelity: TrialFidelity | None = None  # plans, contacts, overstretch (None: not a planner record)
 
 
 def _count(value: Any) -> int:
@@ -71,6 +76,7 @@ def _trial(entry: dict[str, Any], where: str) -> Trial:
             attempts=_count(record.get("n_attempts", record.get("attempts", 0))),
             recoveries=_count(record.get("n_recoveries", record.get("recoveries", 0))),
             dropped=dropped,
+            fidelity=trial_fidelity(record),
         )
     except (KeyError, TypeError, ValueError) as e:
         raise RopePlanningError(f"{where}: trial without a usable {e}") from None
@@ -174,7 +180,16 @@ def build_report(
         "methods": [dataclasses.asdict(s) for s in summaries],
         "comparisons": comparisons,
         "curve": {"thresholds_m": CURVE_THRESHOLDS.tolist(), "success": curves},
+        "fidelity": [dataclasses.asdict(_fidelity(m, by_method[m], threshold)) for m in order],
+        "time_to_success": {m: success_times(by_method[m], threshold) for m in order},
+        "scenes": scene_table(trials, order, threshold),
     }
+
+
+def _fidelity(method: str, trials: Sequence[Trial], threshold: float) -> Any:
+    return summarize_fidelity(method, [t.fidelity or TrialFidelity([], None, 0, None, None) for t in trials],
+                              [t.dropped for t in trials], [t.final_distance <= threshold for t in trials],
+                              [t.time_s for t in trials], threshold)
 
 
 def _p(value: float) -> str:

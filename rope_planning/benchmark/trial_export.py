@@ -17,14 +17,18 @@ from typing import Any
 
 import numpy as np
 
-from rope_planning.benchmark.report import open_run
+from rope_planning.benchmark.plan_fidelity import trial_fidelity
+from rope_planning.benchmark.report import SUCCESS_THRESHOLD, open_run
 from rope_planning.benchmark.trial_log import TrialLog
 from rope_planning.errors import RopePlanningError
 
-# CSV columns, in order: identity, outcome, effort; distances in m, times in s
+# CSV columns, in order: identity, outcome, effort, plan fidelity (plan_fidelity.py; empty: not in a
+# format-1 record); distances in m, times in s
 CSV_COLUMNS = ("scene", "method", "task", "seed", "budget_s", "success", "stop_reason", "initial_distance_m",
                "final_distance_m", "time_s", "planning_time_s", "execution_time_s", "attempts", "recoveries",
-               "executed_actions", "unstable_steps", "max_grasp_force_n", "worker", "finished", "scene_file")
+               "executed_actions", "unstable_steps", "max_grasp_force_n", "executed_plans", "predicted_to_reach",
+               "predicted_to_reach_missed", "contact_actions", "overstretch_actions", "record_format", "worker",
+               "finished", "scene_file")
 
 
 def run_entries(path: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any], Path]:
@@ -48,6 +52,9 @@ def _count(value: Any) -> int:
 def trial_row(entry: dict[str, Any]) -> dict[str, Any]:
     """One CSV row (keys = CSV_COLUMNS) of a trials-file entry."""
     r = entry.get("record", entry)
+    f = trial_fidelity(r)
+    tol = SUCCESS_THRESHOLD if f.goal_tolerance is None else f.goal_tolerance
+    reach = [true for pred, true in f.plans if pred <= tol]
     return {
         "scene": entry.get("scene", Path(str(r.get("scene_file", ""))).stem),
         "method": entry.get("method", r.get("method")),
@@ -59,7 +66,10 @@ def trial_row(entry: dict[str, Any]) -> dict[str, Any]:
         "attempts": _count(r.get("n_attempts", r.get("attempts", 0))),
         "recoveries": _count(r.get("n_recoveries", r.get("recoveries", 0))),
         "executed_actions": len(r.get("executed_actions") or []), "unstable_steps": r.get("unstable_steps"),
-        "max_grasp_force_n": r.get("max_grasp_force"), "worker": entry.get("worker"),
+        "max_grasp_force_n": r.get("max_grasp_force"), "executed_plans": len(f.plans),
+        "predicted_to_reach": len(reach), "predicted_to_reach_missed": sum(not true <= tol for true in reach),
+        "contact_actions": f.contacts, "overstretch_actions": f.overstretch,
+        "record_format": r.get("record_format", 1), "worker": entry.get("worker"),
         "finished": entry.get("finished"), "scene_file": r.get("scene_file"),
     }
 

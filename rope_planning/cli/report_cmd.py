@@ -1,5 +1,5 @@
-"""`rope-planning report`: comparison table, paired tests and success curve of benchmark runs, and the
-success-versus-budget trend of several runs."""
+"""`rope-planning report`: comparison table, paired tests, success curve, plan-fidelity figures, time to
+success and per-scene table of benchmark runs, and the success-versus-budget trend of several runs."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 from rope_planning.benchmark.budget_trend import budget_trend, plot_trend, trend_table
+from rope_planning.benchmark.plan_fidelity import fidelity_table
 from rope_planning.benchmark.report import (
     DEFAULT_BASELINE,
     SUCCESS_THRESHOLD,
@@ -17,6 +18,8 @@ from rope_planning.benchmark.report import (
     markdown_table,
     plot_success_curves,
 )
+from rope_planning.benchmark.scene_table import unsolved_scenes, write_scene_csv
+from rope_planning.benchmark.time_to_success import plot_time_to_success
 from rope_planning.cli.arg_types import output_file, positive_float
 from rope_planning.errors import RopePlanningError
 
@@ -28,7 +31,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Per method: success rate (final distance <= threshold) with a 95 % Wilson "
         "interval, median final distance, mean time, planning attempts and "
         "recoveries; per method against the baseline on the same scenes: exact "
-        "McNemar test on success and Wilcoxon signed-rank test on final distance. "
+        "McNemar test on success and Wilcoxon signed-rank test on final distance; per method the "
+        "plan-fidelity figures (executed plans predicted to reach the goal that missed, true minus "
+        "predicted final distance, actions in contact with obstacles, overstretch, drops, median "
+        "time to success; docs/benchmark.md). "
         "Several runs (the same suite at different --budget) also give a success-versus-budget table.",
     )
     p.add_argument("runs", nargs="+", type=Path, help="benchmark --out folder(s) (or trials .jsonl files)")
@@ -40,6 +46,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="one self-contained page: tables, plot and a replay of every trial (re-simulated from the "
                         "recorded actions); one run only")
     p.add_argument("--csv", type=output_file, help="one row per trial (distances m, times s); one run only")
+    p.add_argument("--scene-csv", type=output_file,
+                   help="one row per scene: success, final distance and time of every method; one run only")
+    p.add_argument("--time-plot", type=output_file,
+                   help="time-to-success CDF per method (.png, .svg or .pdf); one run only")
     p.add_argument("--ompl-log", type=output_file,
                    help="OMPL benchmark log (for ompl_benchmark_statistics.py and Planner Arena); one run only")
     p.add_argument(
@@ -75,6 +85,11 @@ def _run_report(path: Path, args: argparse.Namespace) -> dict:
         for line in config_lines(manifest):
             print(line)
     print(markdown_table(report))
+    print("\nplan fidelity (executed plans, actions; docs/benchmark.md):")
+    print(fidelity_table(report))
+    unsolved = unsolved_scenes(report["scenes"])
+    if unsolved:
+        print(f"scenes no method solved ({len(unsolved)} of {len(report['scenes']['rows'])}): {', '.join(unsolved)}")
     if not report["baseline"]:
         print(f"(no paired tests: baseline {args.baseline!r} is not in this run)")
     for method, n in incomplete.items():
@@ -87,8 +102,8 @@ def _run_report(path: Path, args: argparse.Namespace) -> dict:
 def run(args: argparse.Namespace) -> int:
     if args.plot and len(args.runs) > 1:
         raise RopePlanningError("--plot draws one run's threshold curve; give one run (or use --trend-plot)")
-    if len(args.runs) > 1 and (args.html or args.csv or args.ompl_log):
-        raise RopePlanningError("--html, --csv and --ompl-log export one run; give one run")
+    if len(args.runs) > 1 and (args.html or args.csv or args.ompl_log or args.scene_csv or args.time_plot):
+        raise RopePlanningError("--html, --csv, --scene-csv, --time-plot and --ompl-log export one run; give one run")
     if args.trend_plot and len(args.runs) < 2:
         raise RopePlanningError("--trend-plot needs runs at two or more budgets")
     reports = []
@@ -112,6 +127,14 @@ def run(args: argparse.Namespace) -> int:
         title = f"{reports[0]['run'].get('task') or ''} success versus goal threshold".strip()
         plot_success_curves(reports[0], args.plot, title=title)
         print(f"wrote {args.plot}")
+    if args.time_plot:
+        run = reports[0]["run"]
+        plot_time_to_success(reports[0], args.time_plot, title=f"{run.get('task') or ''} time to success".strip(),
+                             clock=run.get("budget_clock"), budget_s=run.get("budget_s"))
+        print(f"wrote {args.time_plot}")
+    if args.scene_csv:
+        write_scene_csv(reports[0]["scenes"], args.scene_csv)
+        print(f"wrote {args.scene_csv} ({len(reports[0]['scenes']['rows'])} scenes)")
     if args.html or args.csv or args.ompl_log:
         from rope_planning.cli.report_exports import write_exports
 

@@ -4,11 +4,13 @@ benchmark log of one run (assembled here; the page itself is `viz.report_html`).
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 import tempfile
 from pathlib import Path
 from typing import Any
 
 from rope_planning.benchmark.report import plot_success_curves
+from rope_planning.benchmark.time_to_success import plot_time_to_success
 from rope_planning.benchmark.trial_export import (
     replay_trial,
     run_entries,
@@ -22,10 +24,11 @@ from rope_planning.errors import RopePlanningError
 REPLAY_TOLERANCE = 1e-6  # m: a re-simulated final distance further than this from the record is noted
 
 
-def _plot_svg(report: dict[str, Any], title: str) -> str:
+def _plot_svg(report: dict[str, Any], title: str, plot: Callable[..., None] = plot_success_curves,
+              **kwargs: Any) -> str:
     with tempfile.TemporaryDirectory() as d:
-        path = Path(d) / "success.svg"
-        plot_success_curves(report, path, title=title)
+        path = Path(d) / "plot.svg"
+        plot(report, path, title=title, **kwargs)
         text = path.read_text()
     return text[text.index("<svg"):]  # drop the XML prolog and DOCTYPE: the SVG goes inline
 
@@ -67,7 +70,9 @@ def write_exports(path: Path, report: dict[str, Any], html_out: Path | None, csv
     header = (f"{task} on suite {run.get('suite_name')} ({run.get('suite_id')}), budget {run.get('budget_s')} s, "
               f"seed {run.get('seed')}, trial function {run.get('trial_function')}; {len(rows)} trials; run {path}")
     page = report_page(f"rope_planning benchmark: {task} {run.get('suite_name') or ''}".strip(), header, report,
-                       rows, replays, notes, _plot_svg(report, f"{task} success versus goal threshold"))
+                       rows, replays, notes, _plot_svg(report, f"{task} success versus goal threshold"),
+                       _plot_svg(report, f"{task} time to success", plot_time_to_success,
+                                 clock=run.get("budget_clock"), budget_s=run.get("budget_s")))
     html_out.parent.mkdir(parents=True, exist_ok=True)
     html_out.write_text(page, encoding="utf-8")
     shown = sum(r is not None for r in replays)

@@ -8,6 +8,12 @@ limits read the same clock. "extensions" counts the tree extensions of all attem
 (`trial_extensions`): then nothing depends on a clock, the record's planning times are null
 (`execution_time` is the nominal robot time), and a seed gives the same record, byte for byte.
 Times in a record are seconds of its `budget_clock`.
+
+Record format 2 (`RECORD_FORMAT`) adds what lets a record be checked on its own and the plan-fidelity
+figures of `benchmark/plan_fidelity.py`: the goal and its tolerance, the true state after every
+attempt (`PlanningAttempt.state_after`), per executed action whether it touched an obstacle
+(`obstacle_contacts`) and the count of overstretched actions. Format-1 records (no `record_format`
+key) read back with those fields None.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from rope_planning.errors import RopePlanningError
 from rope_planning.planning.config import PlannerConfig
 from rope_planning.planning.methods import MethodContext, make_method
 from rope_planning.planning.problem_checks import check_problem
@@ -31,6 +38,7 @@ from rope_planning.tasks.base import Task
 from rope_planning.version import __version__
 
 STOP_REASONS = ("success", "budget", "max_replans", "stuck", "sim_failure", "dropped")  # dropped: grasp failed
+RECORD_FORMAT = 2  # 1: no goal, attempt states, contacts or overstretch count
 
 
 @dataclass
@@ -47,6 +55,7 @@ class PlanningAttempt:
     execution_time: float  # s: wall clock, simulation; robot and extensions, nominal robot time
     executed: int  # actions actually executed (fewer when the budget ran out)
     stats: dict[str, Any] = field(default_factory=dict)
+    state_after: list[float] | None = None  # [S] true state after executing (m); None: lost rope or format 1
 
 
 @dataclass
@@ -85,6 +94,11 @@ class TrialRecord:
     budget_clock: str = "wall"  # what time_spent/planning_time count: robot, wall, extensions (no clock)
     extensions_used: int = 0  # tree extensions (MPPI: model calls) of all attempts
     version: str = __version__
+    goal: list[float] | None = None  # [3] m (None: format 1)
+    goal_tolerance: float | None = None  # m, success and "predicted to reach" distance (None: format 1)
+    obstacle_contacts: list[bool] | None = None  # per executed action: rope or gripper touched an obstacle
+    overstretch_steps: int | None = None  # executed actions stretched beyond the sim's max_stretch
+    record_format: int = RECORD_FORMAT
 
     @property
     def n_attempts(self) -> int:
@@ -105,6 +119,10 @@ class TrialRecord:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrialRecord:
         d = {k: v for k, v in d.items() if k not in ("n_attempts", "n_recoveries")}
+        d.setdefault("record_format", 1)
+        if not isinstance(d["record_format"], int) or not 1 <= d["record_format"] <= RECORD_FORMAT:
+            raise RopePlanningError(f"trial record format {d['record_format']!r} is not one this version reads "
+                                    f"(1..{RECORD_FORMAT})")
         d |= {k: float("inf") for k in _DISTANCES if d.get(k) is None}
         d["attempts"] = [PlanningAttempt(**a) for a in d.get("attempts", [])]
         d["recoveries"] = [RecoveryEvent(**r) for r in d.get("recoveries", [])]
@@ -157,7 +175,9 @@ def run_trial(task: Task, scene: Scene, method: str, models: Any, budget_s: floa
                          scene_kind=scene.kind, seed=seed, budget_s=budget_s, success=False, stop_reason="budget",
                          initial_distance=float(task.goal_distance(state, scene.goal)), final_distance=float("nan"),
                          time_spent=0.0, planning_time=0.0 if timed else None, execution_time=0.0,
-                         config=config.to_dict(), budget_clock=clock.kind)
+                         config=config.to_dict(), budget_clock=clock.kind,
+                         goal=[float(v) for v in scene.goal], goal_tolerance=float(task.goal_tolerance),
+                         obstacle_contacts=[], overstretch_steps=0)
     if trace is not None:
         trace.executed_states.append(state.copy())
     distance = record.initial_distance
@@ -179,6 +199,8 @@ def run_trial(task: Task, scene: Scene, method: str, models: Any, budget_s: floa
                 trace.executed_states.append(state.copy())
             n += 1
             record.unstable_steps += not info["stable"]
+            record.overstretch_steps += info["stretch"] > task.sim.max_stretch
+            record.obstacle_contacts.append(bool(info["obstacle_contact"] or info["gripper_depth"] > 0.0))
             record.max_grasp_force = max(record.max_grasp_force, float(np.max(info["grasp_force"], initial=0.0)))
             if info["dropped"]:
                 dropped = True
@@ -227,7 +249,8 @@ def run_trial(task: Task, scene: Scene, method: str, models: Any, budget_s: floa
         distance = float(task.goal_distance(state, scene.goal))
         attempt = PlanningAttempt(len(record.attempts), started if timed else None, planning_time if timed else None,
                                   result.status, result.tree_size, len(result.actions), result.predicted_distance,
-                                  before, distance, spent, executed, dict(result.stats))
+                                  before, distance, spent, executed, dict(result.stats),
+                                  [float(v) for v in state] if np.isfinite(state).all() else None)
         record.attempts.append(attempt)
         say(f"attempt {attempt.index + 1}: {result.status}, "
             + (f"{planning_time:.1f} s, " if timed else "")

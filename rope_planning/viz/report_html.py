@@ -1,5 +1,6 @@
 """One self-contained HTML page of a benchmark run: run header, per-method table with paired tests,
-the success plot (inline SVG), a per-trial table, and a replay of every trial in one meshcat viewer.
+the success plot (inline SVG), the plan-fidelity table, the time-to-success CDF, the per-scene table,
+a per-trial table, and a replay of every trial in one meshcat viewer.
 
 Each trial's replay is the list of meshcat commands `build_scene` records for its executed states
 (re-simulated from the recorded actions, `benchmark.trial_export.replay_trial`); choosing a trial
@@ -17,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from rope_planning.benchmark.plan_fidelity import FIDELITY_HEAD, MISSING, fidelity_rows
 from rope_planning.viz.html_export import build_scene, draw_plan
 from rope_planning.viz.page_panels import PANEL_CSS, SCENE_LEGEND, legend_html
 from rope_planning.viz.static_window import static_visualizer, viewer_javascript
@@ -69,6 +71,25 @@ def methods_table(report: dict[str, Any]) -> str:
     return _table(head, rows)
 
 
+def scenes_table(report: dict[str, Any]) -> str:
+    """Scene x method: success (&#10003;/&#10007;), final distance (m) and time (s); "—": no trial."""
+    table = report.get("scenes") or {"methods": [], "rows": []}
+    rows = []
+    for row in table["rows"]:
+        cells = [html.escape(str(row["scene"])), str(row["solved_by"])]
+        for m in table["methods"]:
+            r = row["results"].get(m)
+            if r is None:
+                cells.append(MISSING)
+                continue
+            dist = "inf" if r["final_distance_m"] is None else f"{r['final_distance_m']:.3f}"
+            time = MISSING if r["time_s"] is None else f"{r['time_s']:.0f} s"
+            mark = '<span class="rp-ok">&#10003;</span>' if r["success"] else '<span class="rp-fail">&#10007;</span>'
+            cells.append(f"{mark} {dist} m, {time}")
+        rows.append(cells)
+    return _table(["scene", "solved by", *table["methods"]], rows)
+
+
 def replay_commands(task: Any, scene: Any, states: np.ndarray) -> list[str]:
     """base64 meshcat commands drawing `scene` and animating `states` [T, S] (thinned to at most
     MAX_REPLAY_FRAMES) with the executed goal-point trail."""
@@ -82,9 +103,11 @@ def replay_commands(task: Any, scene: Any, states: np.ndarray) -> list[str]:
 
 
 def report_page(title: str, header: str, report: dict[str, Any], rows: list[dict[str, Any]],
-                replays: list[list[str] | None], notes: list[str], plot_svg: str | None) -> str:
+                replays: list[list[str] | None], notes: list[str], plot_svg: str | None,
+                time_plot_svg: str | None = None) -> str:
     """The page. `rows`: one `trial_export.trial_row` per trial; `replays[i]`: that trial's
-    `replay_commands` (None: no replay, e.g. its scene file is missing); `notes[i]`: text shown with it."""
+    `replay_commands` (None: no replay, e.g. its scene file is missing); `notes[i]`: text shown with it;
+    the plots: inline SVG (None: left out)."""
     trial_head = ["scene", "method", "outcome", "stop", "final dist (m)", "time (s)", "attempts", "recoveries",
                   "actions", "replay"]
     trial_rows, attrs, info = [], [], []
@@ -107,6 +130,16 @@ def report_page(title: str, header: str, report: dict[str, Any], rows: list[dict
             "paired tests on the same scenes (exact McNemar on success, Wilcoxon signed-rank on final distance)</p>"]
     if plot_svg:
         body += ["<h2>Success versus goal threshold</h2>", f'<div class="rp-plot">{plot_svg}</div>']
+    if report.get("fidelity"):
+        body += ["<h2>Plan fidelity</h2>", _table(FIDELITY_HEAD, [[html.escape(c) for c in r]
+                                                                for r in fidelity_rows(report)]),
+                 '<p class="rp-note">executed plans: plans executed in full; missed: predicted to end within the '
+                 "goal tolerance, truly ended outside it; contact: MuJoCo rope-obstacle contact or a gripper path "
+                 "inside an obstacle during the action; &mdash;: not in these records (docs/benchmark.md)</p>"]
+    if time_plot_svg:
+        body += ["<h2>Time to success</h2>", f'<div class="rp-plot">{time_plot_svg}</div>']
+    if report.get("scenes"):
+        body += ["<h2>Scenes</h2>", scenes_table(report)]
     body += ["<h2>Trials</h2>", '<p class="rp-note">click a row to replay it below (re-simulated from the '
              "recorded actions)</p>", _table(trial_head, trial_rows, attrs)]
     if first is not None:
