@@ -21,7 +21,6 @@ for ``ray`` that module must be installed on the cluster's nodes.
 
 from __future__ import annotations
 
-import argparse
 import multiprocessing
 import os
 import signal
@@ -65,11 +64,11 @@ def imap_unordered(
     """
     if backend == "local":
         if workers < 1:
-            raise BackendError(f"--workers must be at least 1 for the local backend, got {workers}")
+            raise BackendError(f"workers must be at least 1 for the local backend, got {workers}")
         return _local(fn, list(items), workers, fresh_process)
     if backend == "ray":
         if workers < 0:
-            raise BackendError(f"--workers must be 0 (all cluster CPUs) or more, got {workers}")
+            raise BackendError(f"workers must be 0 (all cluster CPUs) or more for the ray backend, got {workers}")
         return _ray(fn, list(items), workers, address, fresh_process)
     raise BackendError(f"unknown backend {backend!r} (expected one of {', '.join(BACKENDS)})")
 
@@ -178,7 +177,7 @@ def check_ray_address(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> Non
     host, sep, port_text = hostport.rpartition(":")
     host = host.strip("[]")
     if not sep or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
-        raise BackendError(f"--address {address!r}: expected HOST:PORT (or 'auto')")
+        raise BackendError(f"Ray address {address!r}: expected HOST:PORT (or 'auto')")
     try:
         with socket.create_connection((host, int(port_text)), timeout=timeout_s) as conn:
             if os.environ.get("RAY_USE_TLS", "0").lower() in ("1", "true"):
@@ -273,26 +272,3 @@ def _ray(
 
 
 _END = object()
-
-
-def add_backend_arguments(parser: argparse.ArgumentParser, default_workers: int = 1) -> None:
-    """Add ``--workers --backend --address`` to a command that runs work through `imap_unordered`."""
-    parser.add_argument(
-        "--workers",
-        type=int,
-        default=default_workers,
-        help=f"parallel processes (local) or tasks in flight (ray; 0 = all cluster CPUs); "
-        f"default {default_workers}",
-    )
-    parser.add_argument(
-        "--backend",
-        choices=BACKENDS,
-        default="local",
-        help="local: processes on this machine; ray: an existing Ray cluster (needs the ray extra)",
-    )
-    parser.add_argument(
-        "--address",
-        default=None,
-        help="Ray cluster address (HOST:PORT, or 'auto': the cluster running on this machine); without it, "
-        "RAY_ADDRESS, else a private Ray on this machine listening on 127.0.0.1 only",
-    )

@@ -12,7 +12,7 @@ import numpy as np
 from rope_planning.cli.arg_types import nonnegative_int, output_dir, positive_int, probability, task_name
 from rope_planning.data import CollectConfig, collect_dataset, load_dataset, validate_dataset
 from rope_planning.data.dataset_format import read_manifest
-from rope_planning.parallel import add_backend_arguments
+from rope_planning.cli.backend_options import add_backend_arguments
 from rope_planning.scenes import SCENE_KINDS
 from rope_planning.tasks import make_task, task_names
 

@@ -1,0 +1,31 @@
+"""The execution-backend flags (``--workers --backend --address``) of the commands that run work in
+parallel through `rope_planning.parallel.imap_unordered`; the backend itself knows no CLI names."""
+
+from __future__ import annotations
+
+import argparse
+
+from rope_planning.parallel import BACKENDS
+
+
+def add_backend_arguments(parser: argparse.ArgumentParser, default_workers: int = 1) -> None:
+    """Add ``--workers --backend --address`` to a command that runs work through `imap_unordered`."""
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=default_workers,
+        help=f"parallel processes (local) or tasks in flight (ray; 0 = all cluster CPUs); "
+        f"default {default_workers}",
+    )
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="local: processes on this machine; ray: an existing Ray cluster (needs the ray extra)",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="Ray cluster address (HOST:PORT, or 'auto': the cluster running on this machine); without it, "
+        "RAY_ADDRESS, else a private Ray on this machine listening on 127.0.0.1 only",
+    )
