@@ -45,6 +45,7 @@ def test_export_opens_at_the_start(name, seed):
         assert model.geom_contype[floor.id] == 0 and model.geom_conaffinity[floor.id] == 0
     else:
         assert model.geom_pos[floor.id][2] == pytest.approx(task.floor_height())
+        assert model.geom_size[floor.id][:2] == pytest.approx([task.table_half_size] * 2)  # the task's table
 
 
 def test_goal_marker_changes_no_step():

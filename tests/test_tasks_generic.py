@@ -25,6 +25,40 @@ def test_config_round_trip(task):
     assert again.config() == task.config()
 
 
+def test_task_options_are_typed_and_stated_once(task):
+    import dataclasses
+
+    from rope_planning.tasks import TaskOptions, task_class
+
+    assert isinstance(task.options, TaskOptions) and type(task.options) is task.options_type
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        task.options.max_step = 1.0
+    with pytest.raises(ValueError, match=r"unknown option\(s\) for task .*\['nope'\]"):
+        make_task(task.name, options={"nope": 1})
+    json_form = task.config()["options"]  # lists where the dataclass holds tuples: equal once rebuilt
+    assert make_task(task.name, options=json_form).options == task.options
+    assert task_from_config(task.config()).config() == task.config()
+    cls = task_class(task.name)
+    assert (cls.goal_tolerance, cls.accept_threshold, cls.label_threshold) == (
+        task.goal_tolerance, task.accept_threshold, task.label_threshold)
+    s = np.arange(task.state_dim, dtype=float)
+    np.testing.assert_array_equal(task.goal_point(s), task.rope_points(s)[task.goal_index])
+    assert (task.table_half_size is None) == (task.floor_height() is None)
+
+
+def test_shipped_checkpoints_task_configs_rebuild_equal(task):
+    """The task config stored in every shipped checkpoint rebuilds a task whose config equals it."""
+    from rope_planning.models import default_models_dir
+    from rope_planning.models.checkpoint import read_metadata
+
+    runs = sorted(default_models_dir(task.name).glob("*/model.safetensors"))
+    if not runs:
+        pytest.skip(f"no shipped models for {task.name}")
+    for path in runs:
+        stored = read_metadata(path)["task"]
+        assert task_from_config(stored).config() == stored, path
+
+
 def test_state_layout(task):
     s = np.arange(task.state_dim, dtype=float)
     assert task.grippers(s).shape == (task.n_grippers, 3)

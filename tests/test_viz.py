@@ -65,6 +65,9 @@ def test_scene_page_is_self_contained_and_holds_the_scene(name):
     assert goal["geometries"][0]["radius"] == pytest.approx(task.goal_tolerance)
     np.testing.assert_allclose(poses["/meshcat/world/goal"][:3, 3], scene.goal)
     assert ("/meshcat/world/table" in objs) == (task.floor_height() is not None)
+    if task.table_half_size is not None:  # the simulator's table (sim/mjcf_builder.py), not a size of its own
+        table = objs["/meshcat/world/table"]["geometries"][0]
+        assert [table["width"], table["height"]] == pytest.approx([2 * task.table_half_size] * 2)
     assert len([p for p in objs if p.startswith("/meshcat/rope/point_")]) == task.n_points
     assert len([p for p in objs if p.startswith("/meshcat/rope/link_")]) == task.n_points - 1
     for k, grip in enumerate(task.grippers(scene.start)):
