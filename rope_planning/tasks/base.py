@@ -170,6 +170,11 @@ class Task:
         """Sphere radius (m) of the grippers in gripper-vs-obstacle checks (1.5 rope radii)."""
         return 1.5 * self.rope.radius
 
+    @property
+    def max_gripper_distance(self) -> float | None:
+        """Largest distance (m) two grippers may be apart, or None (one gripper, or no limit)."""
+        return None
+
     def constraints_ok(self, grippers: np.ndarray, constrained: bool = True) -> bool:
         """Task constraints on gripper positions [G, 3] beyond obstacle collision."""
         lo, hi = self.workspace

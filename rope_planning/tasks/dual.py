@@ -88,7 +88,11 @@ class DualArmTask(Task):
     def constraints_ok(self, grippers: np.ndarray, constrained: bool = True) -> bool:
         if not super().constraints_ok(grippers):
             return False
-        return bool(np.linalg.norm(grippers[0] - grippers[1]) <= self.options.max_gripper_distance)
+        return bool(np.linalg.norm(grippers[0] - grippers[1]) <= self.max_gripper_distance)
+
+    @property
+    def max_gripper_distance(self) -> float:
+        return float(self.options.max_gripper_distance)
 
     def local_origin(self, state: np.ndarray) -> np.ndarray:
         return self.rope_points(state).mean(axis=-2)
