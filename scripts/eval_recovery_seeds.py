@@ -34,6 +34,8 @@ from rope_planning.models.recovery_evaluation import escape_figures, escape_outc
 from rope_planning.models.recovery_training import held_out_stuck_states
 from rope_planning.models.trajectories import load_trajectories
 
+N_PERM = 100000  # sign flips of the pooled test
+
 
 def train(args: argparse.Namespace, seed: int) -> Path:
     run = args.out / f"seed{seed}"
@@ -59,11 +61,25 @@ def cached(path: Path, compute) -> dict:
     return result
 
 
+class SeedEnsemble:
+    """The networks of all seeds as one chooser: mean predicted recovery probability."""
+
+    def __init__(self, models: list) -> None:
+        self.models = models
+
+    def recovery_probability(self, states: np.ndarray, actions: np.ndarray, obstacles: list) -> np.ndarray:
+        return np.mean([m.recovery_probability(states, actions, obstacles) for m in self.models], axis=0)
+
+
+def _p(p: float) -> str:
+    return f"< {1 / (N_PERM + 1):.0e}" if p <= 1 / (N_PERM + 1) + 1e-15 else f"{p:.2g}"
+
+
 def _ci(f: dict, key: str) -> str:
     return f"{f[key]:.3f} [{f[key + '_ci_low']:.3f}, {f[key + '_ci_high']:.3f}]"
 
 
-def markdown(rows: dict[str, dict], pooled: dict, base: dict, n: int) -> str:
+def markdown(rows: dict[str, dict], pooled: dict, base: dict, extra: dict[str, dict], n: int) -> str:
     head = (f"Held-out stuck states: {n}. Test: exact one-sided McNemar (network > random) per seed; "
             "pooled: one-sided paired sign-flip permutation test on per-state differences.\n\n"
             "| chooser | escape rate [95 % CI] | random [95 % CI] | ratio [95 % CI] | discordant (b / c) | p |\n"
@@ -75,7 +91,11 @@ def markdown(rows: dict[str, dict], pooled: dict, base: dict, n: int) -> str:
                      f"{f['pairs_random_not_network']} | {f['mcnemar_p_network_gt_random']:.2g} |")
     lines.append(f"| network, {len(rows)} seeds pooled | {_ci(pooled, 'escape_rate_network')} | "
                  f"{_ci(pooled, 'escape_rate_random')} | {_ci(pooled, 'ratio_network_random')} | - | "
-                 f"{pooled['sign_flip_p_network_gt_random']:.2g} |")
+                 f"{_p(pooled['sign_flip_p_network_gt_random'])} |")
+    for name, f in extra.items():
+        lines.append(f"| {name} | {_ci(f, 'escape_rate_network')} | {_ci(f, 'escape_rate_random')} | "
+                     f"{_ci(f, 'ratio_network_random')} | {f['pairs_network_not_random']} / "
+                     f"{f['pairs_random_not_network']} | {f['mcnemar_p_network_gt_random']:.2g} |")
     if "escape_rate_model_based" in base:
         lines.append(f"| model-based (dynamics + classifier) | {_ci(base, 'escape_rate_model_based')} | "
                      f"{_ci(base, 'escape_rate_random')} | {_ci(base, 'ratio_model_based_random')} | "
@@ -127,17 +147,24 @@ def main() -> int:
     net_all = np.stack([nets[k] for k in args.seeds], 1)
     rand_all = np.repeat(random[:, None], len(args.seeds), 1)
     pooled = escape_figures({"network": net_all, "random": rand_all}, seed=args.eval_seed)
-    pooled["sign_flip_p_network_gt_random"] = sign_flip_test(net_all.mean(1) - random, seed=args.eval_seed)
+    pooled["sign_flip_p_network_gt_random"] = sign_flip_test(net_all.mean(1) - random, N_PERM, args.eval_seed)
+    extra = {}
+    if len(models) > 1:
+        ens = cached(args.out / f"ensemble_{'-'.join(map(str, args.seeds))}_{tag}.json", lambda: escape_outcomes(
+            SeedEnsemble(list(models.values())), dynamics, classifier, data.task, states, scenes, args.eval_seed,
+            n, stuck, ("network",)))
+        extra["mean of the seeds' networks"] = escape_figures(
+            {"network": np.asarray(ens["network"], bool), "random": random}, seed=args.eval_seed)
     base = escape_figures({c: np.asarray(base_out[c], bool) for c in choosers}, seed=args.eval_seed) \
         if "model_based" in choosers else {}
     result = {"dynamics": str(args.dynamics), "classifier": str(args.classifier), "heldout": str(args.heldout),
               "train_data": str(args.train_data), "overrides": args.overrides, "stuck_states": len(ex),
               "evaluated_states": len(order), "eval_seed": args.eval_seed, "per_seed": rows, "pooled": pooled,
-              "model_based": base, "evaluate_seconds": round(time.perf_counter() - started, 1),
+              "model_based": base, "seed_ensemble": extra, "evaluate_seconds": round(time.perf_counter() - started, 1),
               "train_seconds": {k: (r / "train_seconds.txt").read_text().strip()
                                 for k, r in runs.items() if (r / "train_seconds.txt").exists()}}
     (args.out / "recovery_seeds.json").write_text(json.dumps(result, indent=1, default=float) + "\n")
-    table = markdown(rows, pooled, base, len(order))
+    table = markdown(rows, pooled, base, extra, len(order))
     (args.out / "recovery_seeds.md").write_text(table)
     print(table + f"\nwrote {args.out / 'recovery_seeds.json'}, {args.out / 'recovery_seeds.md'}")
     return 0

@@ -99,6 +99,9 @@ def test_escape_outcomes_with_planted_models():
     assert set(out) == {"network", "random", "model_based"} and all(len(v) == 20 for v in out.values())
     assert out["network"].sum() >= 16 and out["random"].sum() <= 10  # random: about 1 in 3
     assert not np.array_equal(out["model_based"], out["network"])  # flat model scores: first candidate
+    ceiling = escape_outcomes(PushRight(), ZeroMotion(), clf, task, states[:4], scenes[:4], seed=0, n=8,
+                              choosers=("network", "any_candidate"))
+    assert np.all(ceiling["any_candidate"] >= ceiling["network"])  # the best of n is one of the n
     again = escape_outcomes(PushRight(), ZeroMotion(), clf, task, states, scenes, seed=0, n=8)
     assert all(np.array_equal(out[k], again[k]) for k in out)  # seeded
     with pytest.raises(ValueError):

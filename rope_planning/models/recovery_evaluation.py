@@ -7,6 +7,8 @@ the dynamics and classifier, exceeds the stuck threshold):
   random       one random valid action;
   model_based  best of the same `n` candidates by the recovery probability of the dynamics'
                predicted next state (no network, no simulator).
+Diagnostic (not a chooser, not run by default): any_candidate = whether any of the `n` candidates
+escapes, the ceiling of every best-of-`n` chooser (each candidate simulated: n times the cost).
 All choosers face the same states (and the network and model-based the same candidates), so the
 comparisons are paired: exact one-sided McNemar test on the discordant states.
 """
@@ -25,6 +27,7 @@ from rope_planning.sim import RopeEnv, sample_valid_action, sample_valid_actions
 from rope_planning.tasks import Task
 
 CHOOSERS = ("network", "random", "model_based")
+DIAGNOSTICS = ("any_candidate",)
 
 
 def _model_based_choice(dynamics: Any, classifier: Any, task: Task, state: np.ndarray, candidates: np.ndarray,
@@ -41,9 +44,9 @@ def escape_outcomes(model: Any, dynamics: Any, classifier: Any, task: Task, stat
     """Per stuck state [N, S] (in `scenes` [N]): whether each chooser escaped in one simulated action
     -> {chooser: bool [N]}. `model` (the recovery network) is needed only for "network". State i's
     random streams depend only on (seed, i), so every chooser and network sees the same draws."""
-    unknown = set(choosers) - set(CHOOSERS)
+    unknown = set(choosers) - set(CHOOSERS + DIAGNOSTICS)
     if unknown:
-        raise ValueError(f"unknown choosers {sorted(unknown)}; choose from {CHOOSERS}")
+        raise ValueError(f"unknown choosers {sorted(unknown)}; choose from {CHOOSERS + DIAGNOSTICS}")
     worlds = WorldCache()
     envs: dict[int, RopeEnv] = {}
     out: dict[str, list[bool]] = {c: [] for c in choosers}
@@ -61,7 +64,15 @@ def escape_outcomes(model: Any, dynamics: Any, classifier: Any, task: Task, stat
                                     np.random.default_rng([seed, i, 2]), n, worlds)
             actions["model_based"] = candidates[k]
         env = envs.setdefault(id(scene), RopeEnv(task, scene))
-        for name in choosers:
+        if "any_candidate" in choosers:
+            nexts = []
+            for a in candidates:
+                env.set_state(state)
+                nexts.append(env.step(a)[0])
+            p = true_recovery_probability(dynamics, classifier, task, np.asarray(nexts), obs,
+                                          np.random.default_rng([seed, i, 3]), n, worlds)
+            out["any_candidate"].append(bool(np.any(p > stuck_threshold)))
+        for name in (c for c in choosers if c in actions):
             env.set_state(state)
             nxt = env.step(actions[name])[0]
             p = true_recovery_probability(dynamics, classifier, task, nxt[None], obs,
