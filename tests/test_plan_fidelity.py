@@ -101,6 +101,7 @@ def test_report_prints_the_figures_and_writes_scene_csv_and_time_plot(run_dir, t
     row = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]] for line in fidelity[3:5]}
     assert row["gated"] == ["4", "3", "1 (33 %)", "+0.030", "+0.085", "19 % of 16", "2 (1)", "0", "20.0"]
     assert row["ungated"][5:7] == ["—", "—"]  # format-1 records: not recorded
+    assert "note: 2 of 4 trial records predate record format 2" in out
     table = list(csv.DictReader(scenes.open()))
     assert [r["scene"] for r in table] == ["a", "b"]
     assert table[0]["gated success"] == "True" and table[0]["ungated final_distance_m"] == "0.08"

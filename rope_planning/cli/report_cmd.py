@@ -96,6 +96,10 @@ def _run_report(path: Path, args: argparse.Namespace) -> dict:
         print(f"note: {method} has {n} of {expected} scenes finished (run incomplete)")
     if duplicates:
         print(f"note: {duplicates} duplicate trial(s) ignored (first kept)")
+    old = sum(t.fidelity is not None and t.fidelity.contacts is None for t in trials)
+    if old:
+        print(f"note: {old} of {len(trials)} trial records predate record format 2: no contact or overstretch "
+              "figures for them (—), plans judged at the report threshold")
     return report
 
 

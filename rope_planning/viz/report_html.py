@@ -135,7 +135,8 @@ def report_page(title: str, header: str, report: dict[str, Any], rows: list[dict
                                                                 for r in fidelity_rows(report)]),
                  '<p class="rp-note">executed plans: plans executed in full; missed: predicted to end within the '
                  "goal tolerance, truly ended outside it; contact: MuJoCo rope-obstacle contact or a gripper path "
-                 "inside an obstacle during the action; &mdash;: not in these records (docs/benchmark.md)</p>"]
+                 "inside an obstacle during the action; &mdash;: not in these records or nothing to measure "
+                 "(docs/benchmark.md)</p>"]
     if time_plot_svg:
         body += ["<h2>Time to success</h2>", f'<div class="rp-plot">{time_plot_svg}</div>']
     if report.get("scenes"):
