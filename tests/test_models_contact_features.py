@@ -8,7 +8,8 @@ from rope_planning.geometry import Obstacle
 from rope_planning.models.classifier import LearnedClassifier
 from rope_planning.models.config import ClassifierConfig
 from rope_planning.models.fast_classifier import fast_classifier
-from rope_planning.models.features import contact_feature_dim, contact_features
+from rope_planning.models.features import (SEGMENT_FRACTIONS, contact_feature_dim, contact_features, sdf_features,
+                                           transition_sdf)
 from rope_planning.scenes import generate_scene
 from rope_planning.tasks import make_task
 
@@ -39,11 +40,11 @@ def test_contact_features_of_a_rope_crossing_a_box():
     assert free[0, p:2 * p].min() > 0.1  # no obstacles: capped distances
 
 
-@pytest.mark.parametrize("task_name,use_disagreement", [("dragging", True), ("dual", False)])
-def test_numpy_twin_matches_torch_with_contact_features(task_name, use_disagreement):
+@pytest.mark.parametrize("task_name,use_disagreement,members", [("dragging", True, 1), ("dual", False, 3)])
+def test_numpy_twin_matches_torch_with_contact_features(task_name, use_disagreement, members):
     task = make_task(task_name)
     scene = generate_scene(task, "cluttered", seed=4)
-    clf = LearnedClassifier(task, ClassifierConfig(hidden=[16, 8], contact_features=True,
+    clf = LearnedClassifier(task, ClassifierConfig(hidden=[16, 8], contact_features=True, members=members,
                                                    use_disagreement=use_disagreement), threshold=0.05)
     gen = torch.Generator().manual_seed(0)
     with torch.no_grad():
@@ -57,8 +58,23 @@ def test_numpy_twin_matches_torch_with_contact_features(task_name, use_disagreem
     dis = rng.uniform(1e-5, 1e-2, 48) if use_disagreement else None
     ref = clf.p_reliable(s, a, pred, scene.obstacles, dis)
     assert 0.01 < ref.std()  # the features reach the output
+    vec, _ = clf.features(s, a, pred, scene.obstacles, dis)
+    each = clf.net.member_logits(torch.from_numpy(vec)).detach().numpy()
+    assert each.shape == (members, 48) and (members == 1 or each.std(0).mean() > 0.01)  # members differ
     fast = fast_classifier(clf)
     assert fast is not clf
     np.testing.assert_allclose(fast.p_reliable(s, a, pred, scene.obstacles, dis), ref, atol=1e-5)
     np.testing.assert_allclose(fast.p_reliable(s[:1], a[:1], pred[:1], scene.obstacles,
                                                None if dis is None else dis[:1]), ref[:1], atol=1e-5)
+
+
+def test_transition_sdf_rows_are_the_plain_distances():
+    task = make_task("dual")
+    scene = generate_scene(task, "cluttered", seed=5)
+    rng = np.random.default_rng(2)
+    s = (scene.start[None] + rng.normal(0, 0.05, (16, task.state_dim))).astype(np.float32)
+    pred = (s + rng.normal(0, 0.03, s.shape)).astype(np.float32)
+    d = transition_sdf(task, s, pred, scene.obstacles)
+    assert d.shape == (16, 2 + len(SEGMENT_FRACTIONS), task.n_grippers + task.n_points)
+    np.testing.assert_array_equal(d[:, 0], sdf_features(task, s, scene.obstacles, gradient=False))
+    np.testing.assert_array_equal(d[:, 1], sdf_features(task, pred, scene.obstacles, gradient=False))

@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from rope_planning.cli.arg_types import nonnegative_int, output_file, positive_int
+from rope_planning.cli.arg_types import nonnegative_int, output_file, positive_float, positive_int
 from rope_planning.models.devices import resolve_device
 from rope_planning.models.run_paths import dependency, run_info
 
@@ -34,6 +34,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="trajectory-bootstrap resamples for the 95 %% intervals (0: none; default 1000)")
     c.add_argument("--label-horizon", type=positive_int,
                    help="open-loop steps per labelled window (default: the classifier's training horizon)")
+    c.add_argument("--start-threshold", type=positive_float,
+                   help="keep windows whose start agrees within this (m; default: the classifier's training value)")
     c.set_defaults(func=run_classifier)
 
     r = kinds.add_parser("recovery", help="escape rate of the network's action vs a random valid action and "
@@ -123,7 +125,8 @@ def run_classifier(args: argparse.Namespace) -> int:
     clf = load_classifier(args.run, data.task, dynamics).to(device)
     free_path = args.free_data or run_info(dependency(args.run, "dynamics", args.dynamics)).get("data")
     free = load_trajectories(free_path) if free_path and Path(free_path).exists() else None
-    return _report(evaluate_classifier(clf, dynamics, data, free, args.bootstrap, args.label_horizon), args.json)
+    return _report(evaluate_classifier(clf, dynamics, data, free, args.bootstrap,
+                                       args.label_horizon, args.start_threshold), args.json)
 
 
 def run_recovery(args: argparse.Namespace) -> int:

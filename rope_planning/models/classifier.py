@@ -22,8 +22,8 @@ from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.models.checkpoint import CheckpointedModel, restore_checkpoint
 from rope_planning.models.checkpoint_checks import check_trained_with
 from rope_planning.models.config import ClassifierConfig, config_from_dict
-from rope_planning.models.features import (contact_feature_dim, contact_features, default_grid, occupancy_features,
-                                           points, sdf_at_points, to_local)
+from rope_planning.models.features import (contact_feature_dim, contact_from_sdf, default_grid, occupancy_features,
+                                           points, sdf_at_points, to_local, transition_sdf)
 from rope_planning.models.networks import EnsembleMLP, Normalizer
 from rope_planning.tasks import Task
 
@@ -56,13 +56,18 @@ class ClassifierNet(nn.Module):
         self.norm = Normalizer(vec_dim)
         self.grid = GridEncoder(grid_shape, config.conv_channels) if grid_shape else None
         in_dim = vec_dim + (self.grid.out_dim if self.grid else 0)
-        self.mlp = EnsembleMLP(in_dim, 1, config.hidden, 1, config.dropout, config.train.seed)
+        self.mlp = EnsembleMLP(in_dim, 1, config.hidden, config.members, config.dropout, config.train.seed)
 
-    def forward(self, vec: torch.Tensor, grid: torch.Tensor | None = None) -> torch.Tensor:
+    def member_logits(self, vec: torch.Tensor, grid: torch.Tensor | None = None) -> torch.Tensor:
+        """-> [K, B] the logit of each of the K members (each is trained on its own loss)."""
         z = self.norm(vec)
         if self.grid is not None:
             z = torch.cat([z, self.grid(grid)], dim=-1)
-        return self.mlp(z[None])[0, :, 0]
+        return self.mlp(z[None].expand(self.mlp.members, -1, -1))[..., 0]
+
+    def forward(self, vec: torch.Tensor, grid: torch.Tensor | None = None) -> torch.Tensor:
+        """-> [B] the members' mean logit."""
+        return self.member_logits(vec, grid).mean(0)
 
 
 class LearnedClassifier(CheckpointedModel):
@@ -113,13 +118,15 @@ class LearnedClassifier(CheckpointedModel):
         pred_local = (points(self.task, predicted) - origin[:, None, :]).reshape(predicted.shape)
         parts = [local, pred_local, np.asarray(actions, dtype=np.float32)]
         grid = None
+        d = transition_sdf(self.task, states, predicted, obstacles) if self.config.contact_features else None
         if self.config.encoder == "sdf":
             both = np.concatenate([states, predicted], axis=1).reshape(len(states), -1, 3)
-            parts.append(sdf_at_points(both, obstacles, self.config.sdf_gradient))
+            parts.append(d[:, :2].reshape(len(states), -1) if d is not None and not self.config.sdf_gradient
+                         else sdf_at_points(both, obstacles, self.config.sdf_gradient))
         else:
             grid = occupancy_features(self.task, states, predicted, obstacles, self.grid_shape, self.grid_resolution)
-        if self.config.contact_features:
-            parts.append(contact_features(self.task, states, predicted, obstacles, self.config.contact_margin))
+        if d is not None:
+            parts.append(contact_from_sdf(self.task, d, self.config.contact_margin))
         if self.config.use_disagreement:
             if disagreement is None:
                 if self.dynamics is None:

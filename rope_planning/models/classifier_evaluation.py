@@ -25,6 +25,7 @@ from rope_planning.models.calibration import reliability_bins, uncalibrated_logi
 from rope_planning.models.classifier import LearnedClassifier
 from rope_planning.models.classifier_training import encode
 from rope_planning.models.dynamics_evaluation import held_out, transitions
+from rope_planning.models.fast_classifier import fast_classifier
 from rope_planning.models.features import points, to_local
 from rope_planning.models.metrics import auroc, binary_metrics, classification_report
 from rope_planning.models.reliability_labels import LabeledTransitions, label_transitions
@@ -75,7 +76,7 @@ def collision_scores(clf: LearnedClassifier, lt: LabeledTransitions) -> np.ndarr
     return out - task.rope.radius
 
 
-def query_cost(clf: LearnedClassifier, lt: LabeledTransitions, batch: int, repeats: int,
+def query_cost(clf: Any, lt: LabeledTransitions, batch: int, repeats: int,
                own_disagreement: bool = False) -> float:
     """Seconds per transition of `p_reliable` (features included) at `batch`, one scene's obstacles.
     `own_disagreement`: the classifier computes the disagreement with its dynamics (as when a caller
@@ -122,13 +123,14 @@ def classifier_probabilities(clf: LearnedClassifier, lt: LabeledTransitions) -> 
 
 def evaluate_classifier(clf: LearnedClassifier, dynamics: Any, data: TrajectorySet,
                         free: TrajectorySet | None = None, n_resamples: int = 1000,
-                        label_horizon: int | None = None) -> dict[str, Any]:
+                        label_horizon: int | None = None, start_threshold: float | None = None) -> dict[str, Any]:
     """Classifier and baseline figures on the held-out constrained transitions of `data`, with
     trajectory-bootstrap intervals (`n_resamples` = 0: none); windows of `label_horizon` open-loop
-    steps (None: the classifier's training horizon)."""
+    steps whose starts agree within `start_threshold` m (None: the classifier's training values)."""
     data_eval, was_training = held_out(clf, data)
     horizon = label_horizon or clf.config.label_horizon
-    lt = label_transitions(dynamics, data_eval, clf.threshold, clf.config.start_threshold, horizon)
+    start = start_threshold if start_threshold is not None else clf.config.start_threshold
+    lt = label_transitions(dynamics, data_eval, clf.threshold, start, horizon)
     probs, raw = classifier_probabilities(clf, lt)
     labels = lt.label
     dis = best_threshold_report(labels, -lt.disagreement)
@@ -138,7 +140,8 @@ def evaluate_classifier(clf: LearnedClassifier, dynamics: Any, data: TrajectoryS
     out: dict[str, Any] = {
         "task": clf.task.name, "encoder": clf.config.encoder, "threshold_m": clf.threshold,
         "dataset_id": data.dataset_id, "held_out_split": was_training, "trajectories": len(data_eval),
-        "label_horizon": horizon, "classifier": classification_report(labels, probs),
+        "label_horizon": horizon, "start_threshold_m": clf.threshold if start is None else start,
+        "classifier": classification_report(labels, probs),
         "classifier_uncalibrated": classification_report(labels, raw),
         "calibration": clf.calibration,
         "reliability_diagram": reliability_bins(labels, probs),
@@ -157,6 +160,9 @@ def evaluate_classifier(clf: LearnedClassifier, dynamics: Any, data: TrajectoryS
         out["bootstrap"] = bootstrap_figures(labels, lt.trajectory, probs, scores, n_resamples)
     out["seconds_per_query_batch1"] = query_cost(clf, lt, 1, 300)
     out["seconds_per_query_batch256"] = query_cost(clf, lt, 256, 10)
+    twin = fast_classifier(clf)
+    if twin is not clf:  # the planner's gate queries the numpy twin
+        out["seconds_per_query_batch1_numpy"] = query_cost(twin, lt, 1, 300)
     if clf.config.use_disagreement and clf.dynamics is not None:
         out["seconds_per_query_batch1_own_disagreement"] = query_cost(clf, lt, 1, 300, own_disagreement=True)
         out["seconds_per_query_batch256_own_disagreement"] = query_cost(clf, lt, 256, 10, own_disagreement=True)

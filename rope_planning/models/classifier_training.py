@@ -44,9 +44,9 @@ def bce_loss(clf: LearnedClassifier, vec: torch.Tensor, grid: torch.Tensor | Non
              pos_weight: float) -> Any:
     def loss(idx: np.ndarray) -> torch.Tensor:
         g = grid[idx].float() if grid is not None else None
-        logits = clf.net(vec[idx], g)
+        logits = clf.net.member_logits(vec[idx], g)
         return torch.nn.functional.binary_cross_entropy_with_logits(
-            logits, labels[idx], pos_weight=torch.tensor(pos_weight, device=logits.device))
+            logits, labels[idx].expand_as(logits), pos_weight=torch.tensor(pos_weight, device=logits.device))
     return loss
 
 

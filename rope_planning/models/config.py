@@ -108,11 +108,14 @@ class ClassifierConfig:
     calibrate: bool = True  # Platt scaling on the validation trajectories, folded into the last layer
     contact_features: bool = False  # features.contact_features: distance change, segment minimum, near flags
     contact_margin: float = 0.03  # m: "near an obstacle" for the contact features
+    members: int = 1  # independently initialised MLPs, each with its own loss; p from their mean logit
     train: TrainConfig = field(default_factory=lambda: TrainConfig(val_fraction=0.2))
 
     def __post_init__(self) -> None:
         if self.label_horizon < 1:
             raise ConfigError("label_horizon must be >= 1")
+        if self.members < 1:
+            raise ConfigError("members must be >= 1")
         if self.encoder not in CLASSIFIER_ENCODERS:
             raise ConfigError(f"unknown classifier encoder {self.encoder!r} (one of {', '.join(CLASSIFIER_ENCODERS)})")
 

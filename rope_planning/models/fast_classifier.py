@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from rope_planning.models.fast_inference import NumpyEnsembleMLP, _fold_input, _numpy, origin_matrix
-from rope_planning.models.features import contact_feature_dim, contact_features, points, sdf_at_points
+from rope_planning.models.features import contact_feature_dim, contact_from_sdf, points, sdf_at_points, transition_sdf
 
 
 class FastClassifier:
@@ -56,20 +56,24 @@ class FastClassifier:
         inp[:, S:2 * S] = predicted
         inp[:, 2 * S:self._env[0]] = actions
         e0, e1 = self._env
-        if e1 > e0:
+        d = transition_sdf(self.task, states, predicted, obstacles) if self.contact else None
+        if e1 > e0 and d is not None and not self.gradient:
+            inp[:, e0:e1] = d[:, :2].reshape(b, -1)
+        elif e1 > e0:
             both = np.concatenate([points(self.task, np.asarray(states, dtype=np.float64)),
                                    points(self.task, np.asarray(predicted, dtype=np.float64))], axis=1)
             inp[:, e0:e1] = sdf_at_points(both, obstacles, self.gradient)
-        if self.contact:
-            inp[:, self._contact:self._contact + contact_feature_dim(self.task)] = contact_features(
-                self.task, states, predicted, obstacles, self.margin)
+        if d is not None:
+            inp[:, self._contact:self._contact + contact_feature_dim(self.task)] = contact_from_sdf(
+                self.task, d, self.margin)
         if self.use_disagreement:
             if disagreement is None:
                 disagreement = self.model.features(states, actions, predicted, obstacles)[0][:, -1]
                 inp[:, -1] = disagreement
             else:
                 inp[:, -1] = np.log10(np.asarray(disagreement, dtype=np.float32) + np.float32(1e-8))
-        return self.mlp(inp)[0, :, 0]
+        out = self.mlp(inp)[:, :, 0]
+        return out[0].copy() if len(out) == 1 else out.mean(0)
 
     def p_reliable(self, states: np.ndarray, actions: np.ndarray, predicted: np.ndarray, obstacles: Any,
                    disagreement: np.ndarray | None = None) -> np.ndarray:

@@ -174,7 +174,7 @@ def occupancy_features(task: Task, states: np.ndarray, predicted: np.ndarray, ob
     return grid
 
 
-SEGMENT_FRACTIONS = (0.25, 0.5, 0.75)  # samples along each point's straight path s -> s'
+SEGMENT_FRACTIONS = (0.5,)  # samples along each point's straight path s -> s' (more cost more, gained nothing)
 CONTACT_SCALARS = 6
 
 
@@ -182,22 +182,33 @@ def contact_feature_dim(task: Task) -> int:
     return 4 * (task.n_grippers + task.n_points) + CONTACT_SCALARS
 
 
+def transition_sdf(task: Task, states: np.ndarray, predicted: np.ndarray, obstacles: Any) -> np.ndarray:
+    """Signed distance (m, capped at SDF_CAP) of every gripper and rope point at s, at s' and at the
+    SEGMENT_FRACTIONS of the way between: states / predicted [B, S] -> [B, 2 + K, P] float32
+    (rows 0 and 1 equal `sdf_at_points` of the points of s and of s')."""
+    cur = points(task, np.asarray(states, dtype=np.float64))
+    nxt = points(task, np.asarray(predicted, dtype=np.float64))
+    frac = np.asarray(SEGMENT_FRACTIONS)[None, :, None, None]
+    query = np.concatenate([cur[:, None], nxt[:, None], cur[:, None] + frac * (nxt - cur)[:, None]], axis=1)
+    return _grouped_sdf(query, per_sample_obstacles(obstacles, len(cur)))  # query [B, 2 + K, P, 3]
+
+
+def contact_from_sdf(task: Task, d: np.ndarray, margin: float) -> np.ndarray:
+    """`transition_sdf` [B, 2 + K, P] -> contact features [B, 4P + 6] float32 (see `contact_features`)."""
+    d0, d1, seg = d[:, 0], d[:, 1], d.min(axis=1)
+    g = task.n_grippers
+    r0, r1 = d0[:, g:], d1[:, g:]
+    scalars = np.stack([r0.min(1), r1.min(1), seg[:, g:].min(1), (r0 < margin).sum(1), (r1 < margin).sum(1),
+                        np.maximum(task.rope.radius - r1, 0.0).sum(1)], axis=1)
+    return np.concatenate([d1 - d0, seg, d0 < margin, d1 < margin, scalars], axis=1).astype(np.float32)
+
+
 def contact_features(task: Task, states: np.ndarray, predicted: np.ndarray, obstacles: Any,
                      margin: float) -> np.ndarray:
     """Features of the contact a transition s -> s' makes, states / predicted [B, S] -> [B, 4P + 6]
     float32 (P = grippers + rope points; distances in m, capped at SDF_CAP):
-    per point the change of signed distance d(s') - d(s), the minimum along the straight segment
-    (a swept-volume proxy), and whether d(s) and d(s') are below `margin`; then over the rope the
-    minimum d at s, at s' and along the segments, the number of points within `margin` at s and
-    at s', and the summed penetration max(0, radius - d(s')) of the predicted rope."""
-    cur = points(task, np.asarray(states, dtype=np.float64))
-    nxt = points(task, np.asarray(predicted, dtype=np.float64))
-    frac = np.asarray((0.0, 1.0, *SEGMENT_FRACTIONS))[None, :, None, None]
-    query = cur[:, None] + frac * (nxt - cur)[:, None]  # [B, 2 + K, P, 3]
-    d = _grouped_sdf(query, per_sample_obstacles(obstacles, len(cur)))
-    d0, d1, seg = d[:, 0], d[:, 1], d.min(axis=1)
-    rope = slice(task.n_grippers, None)
-    scalars = np.stack([d0[:, rope].min(1), d1[:, rope].min(1), seg[:, rope].min(1),
-                        (d0[:, rope] < margin).sum(1), (d1[:, rope] < margin).sum(1),
-                        np.maximum(task.rope.radius - d1[:, rope], 0.0).sum(1)], axis=1)
-    return np.concatenate([d1 - d0, seg, d0 < margin, d1 < margin, scalars], axis=1).astype(np.float32)
+    per point the change of signed distance d(s') - d(s), the minimum over s, s' and the segment
+    samples between (a swept-volume proxy), and whether d(s) and d(s') are below `margin`; then
+    over the rope the minimum d at s, at s' and along the segments, the number of points within
+    `margin` at s and at s', and the summed penetration max(0, radius - d(s')) of the predicted rope."""
+    return contact_from_sdf(task, transition_sdf(task, states, predicted, obstacles), margin)
