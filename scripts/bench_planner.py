@@ -3,6 +3,7 @@ evaluating k candidate controls per extension in one batched call plans faster.
 
     python scripts/bench_planner.py --task dragging --scenes 0 --profile     # about 1 minute on 2 cores
     python scripts/bench_planner.py --task dual --models data/models/dual
+    python scripts/bench_planner.py --task dragging --batched      # batched_rrt vs OMPL RRT vs MPPI: bench_batched.py
 
 Measured (median of `--repeats` rounds, interleaved so machine noise hits every variant alike):
   model forward    the bare torch dynamics.predict (the reference for the targets), and dynamics + classifier
@@ -230,6 +231,31 @@ def time_to_plan(task, dyn, clf, k: int, scene_seeds: list[int], limit: float) -
     return out
 
 
+def batched_main(args, task, scene, dyn, clf, source: str) -> int:
+    """`--batched`: the bare torch forward (the reference), then scripts/bench_batched.py's figures."""
+    import os
+
+    from bench_batched import run_batched  # scripts/ is on sys.path when this script runs
+
+    from rope_planning.models import default_models_dir, load_model_bundle
+    load = os.getloadavg()
+    ref = float(np.median([1e6 * model_forward(task, scene, dyn, clf, 1)["dynamics"] for _ in range(args.repeats)]))
+    print(f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}; bare torch dynamics forward, batch 1: {ref:.0f} us")
+    models = load_model_bundle(args.models or default_models_dir(task.name), task)
+    fig = run_batched(task, dyn, clf, models, scene, args.extensions, args.batches, args.fractions, args.plan_limit,
+                      args.repeats, args.plan_seeds)
+    fig["dynamics_b1_us"] = ref
+    fig["load_before"] = list(load)
+    fig["load_after"] = list(os.getloadavg())
+    print(f"per extension / bare forward: OMPL RRT {fig['ompl_ext_us'] / ref:.2f}x; "
+          + ", ".join(f"{k[:-7]}: {v / ref:.2f}x" for k, v in fig.items()
+                      if k.startswith("batched") and k.endswith("_ext_us"))
+          + f"; load average after {fig['load_after'][0]:.1f}")
+    if args.json:
+        args.json.write_text(json.dumps({"task": task.name, "models": source, **fig}, indent=1) + "\n")
+    return 0
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--task", default="dragging", choices=["dragging", "dual"])
@@ -241,6 +267,12 @@ def main() -> int:
     p.add_argument("--scenes", type=int, default=16, help="scenes for the k-candidates time-to-plan test (0: skip)")
     p.add_argument("--limit", type=float, default=6.0, help="planning time limit per scene (s)")
     p.add_argument("--ks", type=int, nargs="+", default=[1, 4], help="k values of the time-to-plan test")
+    p.add_argument("--batched", action="store_true", help="only the batched_rrt figures (scripts/bench_batched.py)")
+    p.add_argument("--batches", type=int, nargs="+", default=[64], help="batched_rrt batch sizes")
+    p.add_argument("--fractions", type=float, nargs="+", default=[0.25], help="batched_rrt batch_tree_fraction values")
+    p.add_argument("--plan-seeds", type=int, nargs="+", default=[0], help="--batched: trial seeds per scene")
+    p.add_argument("--plan-limit", type=float, default=20.0,
+                   help="--batched: CPU s per quick-suite scene for the time to a plan (0: skip)")
     p.add_argument("--json", type=Path, help="also write the figures here")
     args = p.parse_args()
     torch.set_num_threads(1)
@@ -250,6 +282,8 @@ def main() -> int:
     dyn, clf, source = load_networks(task, args.models)
     devices = args.device or ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
     print(f"task {task.name}; {source}; torch threads 1; torch devices {', '.join(devices)}")
+    if args.batched:
+        return batched_main(args, task, scene, dyn, clf, source)
     ks = (1, 2, 4, 8)
     rows: dict[str, list[float]] = {}
 

@@ -47,18 +47,19 @@ def _unreachable(task):
 
 
 @pytest.mark.parametrize("name", ["dragging", "dual"])
-@pytest.mark.parametrize("batch", [16, 128])
-def test_batched_rrt_reaches_goal_with_valid_moves(name, batch):
-    from rope_planning.sim.action_sampling import action_valid
+@pytest.mark.parametrize("batch, fraction", [(16, 0.0), (128, 0.0), (64, 0.25)])
+def test_batched_rrt_reaches_goal_with_valid_moves(name, batch, fraction):
+    from rope_planning.tasks.feasibility import action_valid
 
     task, scene, _ = _problem(name)
-    planner = _planner(name, batch_size=batch)
+    planner = _planner(name, batch_size=batch, batch_tree_fraction=fraction)
     result = planner.plan(scene.start, math.inf, seed=1, max_extensions=BUDGET)
     assert result.status == "exact", result.stats
     assert result.stats["extensions"] < BUDGET
     assert result.predicted_distance <= task.goal_tolerance
     assert len(result.actions) >= 1 and result.tree_size > len(result.actions)
-    assert result.stats["rounds"] == math.ceil(result.stats["extensions"] / batch)
+    fixed_rounds = math.ceil(result.stats["extensions"] / batch)
+    assert result.stats["rounds"] == fixed_rounds if fraction == 0 else result.stats["rounds"] > fixed_rounds
     np.testing.assert_allclose(result.planned_states, rollout(planner.dynamics, scene.start, result.actions),
                                atol=1e-9)
     np.testing.assert_allclose(task.clip_action(result.actions), result.actions, atol=1e-12)  # admissible
@@ -74,7 +75,8 @@ def test_batched_rrt_reaches_goal_with_valid_moves(name, batch):
 def test_always_reject_classifier_reports_not_progressing():
     task, scene, _ = _problem("dragging")
     clf = ConstantClassifier(task.name, p=0.5)
-    result = _planner("dragging", ClassifierGate(clf, scene.obstacles, 0.5), max_consecutive_rejections=12).plan(
+    result = _planner("dragging", ClassifierGate(clf, scene.obstacles, 0.5), max_consecutive_rejections=12,
+                      batch_tree_fraction=0.0).plan(
         scene.start, math.inf, seed=0, max_extensions=BUDGET)
     assert result.status == "not_progressing"
     assert result.tree_size == 1 and len(result.actions) == 0
@@ -99,7 +101,8 @@ class _EastOnly:
 def test_gate_decides_every_edge():
     task, scene, _ = _problem("dragging")
     gate = _EastOnly()
-    result = _planner("dragging", gate, goal=_unreachable(task), max_consecutive_rejections=10 ** 6).plan(
+    result = _planner("dragging", gate, goal=_unreachable(task), max_consecutive_rejections=10 ** 6,
+                      batch_tree_fraction=0.0).plan(
         scene.start, math.inf, seed=4, max_extensions=640)
     assert result.status == "approximate" and len(result.actions) >= 1
     assert np.all(result.actions[:, 0] >= 0.0)
@@ -112,11 +115,14 @@ def test_gate_decides_every_edge():
 
 def test_extension_budget_and_clock_stop_the_search(monkeypatch):
     task, scene, _ = _problem("dragging")
-    result = _planner("dragging", goal=_unreachable(task)).plan(scene.start, math.inf, seed=3, max_extensions=300)
+    fixed = {"goal": _unreachable(task), "batch_tree_fraction": 0.0}
+    result = _planner("dragging", **fixed).plan(scene.start, math.inf, seed=3, max_extensions=300)
     assert result.status == "approximate"
     assert result.stats["extensions"] == 300 and result.stats["rounds"] == 5  # 4 x 64 + a cut round of 44
+    growing = _planner("dragging", goal=_unreachable(task)).plan(scene.start, math.inf, seed=3, max_extensions=300)
+    assert growing.stats["extensions"] == 300 and growing.stats["rounds"] > 5  # small rounds from a small tree
     monkeypatch.setattr(batched_module, "time", FakeClock(1e-3))  # one reading per round, plus the first
-    timed = _planner("dragging", goal=_unreachable(task)).plan(scene.start, 0.0105, seed=3)
+    timed = _planner("dragging", **fixed).plan(scene.start, 0.0105, seed=3)
     assert timed.stats["rounds"] == 10 and timed.stats["extensions"] == 640
 
 
@@ -163,16 +169,28 @@ def test_check_many_agrees_with_clearance_map_row_by_row(name):
     assert 0.1 < ok.mean() < 0.95  # both answers occur
 
 
-def test_tree_neighbours_is_exact_with_and_without_its_index():
+def test_tree_neighbours_finds_the_nearest_vertex():
     rng = np.random.default_rng(1)
     pts = rng.normal(size=(3000, 33)) * np.linspace(0.1, 2.0, 33)
-    tree = TreeNeighbours(33, capacity=8, min_indexed=500, rebuild_fraction=0.5)
-    for chunk in np.array_split(pts, 37):
+    tree = TreeNeighbours(33, capacity=8)
+    for chunk in np.array_split(pts, 37):  # grows its storage several times
         tree.add(chunk)
-    assert tree._kd is not None and tree._indexed < tree.n  # an index and a brute-force tail
+    np.testing.assert_array_equal(tree.points[: tree.n], pts)
     q = rng.normal(size=(200, 33))
-    brute = np.argmin(((q[:, None] - pts[None]) ** 2).sum(-1), axis=1)
-    assert tree.nearest(q).tolist() == brute.tolist()
+    d2 = ((q[:, None] - pts[None]) ** 2).sum(-1)
+    found = tree.nearest(q)
+    # the nearest, up to float32 rounding of the distances
+    np.testing.assert_allclose(d2[np.arange(len(q)), found], d2.min(axis=1), rtol=1e-5)
+    assert (found == d2.argmin(axis=1)).mean() > 0.95
+    with pytest.raises(ValueError):
+        TreeNeighbours(3).nearest(q[:, :3])
+
+
+def test_round_size_follows_the_tree():
+    planner = _planner("dragging")  # batch_size 64, batch_tree_fraction 0.25
+    assert [planner.round_size(n) for n in (1, 40, 100, 256, 10_000)] == [8, 10, 25, 64, 64]
+    assert _planner("dragging", batch_size=4).round_size(1) == 4
+    assert _planner("dragging", batch_tree_fraction=0.0).round_size(1) == 64
 
 
 def test_planner_choice_from_config_and_method():

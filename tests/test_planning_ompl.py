@@ -195,3 +195,11 @@ def test_ensemble_gate_rejects_disagreement_above_threshold():
     assert gate.accept(x, np.zeros((3, 2)), x, np.array([0.0, 1e-3, 2e-3])).tolist() == [True, True, False]
     with pytest.raises(ValueError):
         gate.accept(x, np.zeros((3, 2)), x, None)
+
+
+def test_ompl_planner_refuses_the_batched_planner_by_name(dragging):
+    from rope_planning.errors import RopePlanningError
+
+    task, scene = dragging
+    with pytest.raises(RopePlanningError, match="not an OMPL planner"):
+        _planner(task, scene, PlannerConfig(planner="batched_rrt"))

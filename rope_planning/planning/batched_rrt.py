@@ -1,6 +1,6 @@
 """Batched kinodynamic RRT (`planner: batched_rrt`): the gated RRT grown many children per model call.
 
-Each round draws `batch_size` samples (the goal sample with probability `goal_bias`, else uniform in
+Each round draws up to `batch_size` samples (the goal sample with probability `goal_bias`, else uniform in
 the state bounds), finds each one's nearest tree vertex in one query (planning/tree_neighbours.py,
 in the planner's weighted coordinates, the metric OMPL's RRT uses), draws one uniform control per
 sample, and evaluates all of them with one validity check, one dynamics call and one gate call
@@ -10,7 +10,11 @@ rejection adds no vertex; `max_consecutive_rejections` gate rejections in a row 
 "not progressing"; the first accepted child whose goal point is within the goal tolerance ends it
 with an exact plan (rows after either never happened: not booked, not added). Without one, the
 plan leads to the vertex nearest the goal (approximate). What differs from OMPL's RRT is only
-that the samples of one round all see the tree as it was at the round's start.
+that the samples of one round all see the tree as it was at the round's start. So that tree is never
+far behind a sequential RRT's, a round has at most `batch_tree_fraction` (0.25) of the tree's vertices
+as samples (at least MIN_ROUND): small rounds while the tree is small, `batch_size` once it is large.
+Without that cap, rounds of 64 from a tree of a few vertices extend the same few vertices all round,
+and their gate rejections in a row end attempts "not progressing" far more often (docs/performance.md).
 
 Stopping is checked between rounds: the time limit (seconds of `clock`), and `max_extensions`, which
 a round never exceeds (its last round is cut to what remains). All randomness comes from `seed`, so
@@ -37,6 +41,9 @@ from rope_planning.planning.tree_neighbours import TreeNeighbours
 from rope_planning.tasks.base import Task
 
 
+MIN_ROUND = 8  # samples of a round from a small tree (batch_tree_fraction)
+
+
 class BatchedRrtPlanner:
     """Same `plan(start, time_limit, seed, max_extensions, clock) -> PlanResult` contract as `OmplPlanner`."""
 
@@ -56,6 +63,14 @@ class BatchedRrtPlanner:
                                       1, config.max_consecutive_rejections, self.rng)
         self.goal_dims = goal_dims(task)
         self.heartbeat: Callable[[str], None] | None = None  # as OmplPlanner.heartbeat
+
+    def round_size(self, vertices: int) -> int:
+        """Samples in the next round from a tree of `vertices`: `batch_size`, at most `batch_tree_fraction`
+        of the vertices (0: no such cap), at least MIN_ROUND (or `batch_size` when smaller)."""
+        c = self.config
+        if c.batch_tree_fraction == 0.0:
+            return c.batch_size
+        return int(min(c.batch_size, max(MIN_ROUND, math.floor(c.batch_tree_fraction * vertices))))
 
     def goal_sample(self, start: np.ndarray) -> np.ndarray:
         """The start translated so that its goal point sits on the goal (planar tasks: in x, y): OMPL's goal sample."""
@@ -99,7 +114,7 @@ class BatchedRrtPlanner:
                 next_beat += HEARTBEAT_S
                 self.heartbeat(f"planning: {time.monotonic() - started:.0f} s, {ext.stats.extensions} extensions, "
                                f"{ext.stats.rejected} rejected by the gate")
-            b = int(min(self.config.batch_size, cap - ext.stats.extensions))
+            b = int(min(self.round_size(tree.n), cap - ext.stats.extensions))
             samples = self.rng.uniform(self.low, self.high, (b, task.state_dim))
             samples[self.rng.random(b) < self.config.goal_bias] = goal_x
             near = tree.nearest(samples * self.scale)

@@ -34,7 +34,10 @@ class PlannerConfig:
     # k controls evaluated in one batched model call per extension; measured slower than k = 1 to a plan
     # (docs/performance.md), kept as an option
     candidates_per_extension: int = 1
-    batch_size: int = 64  # batched_rrt: samples (extensions) per round, one model and one gate call each round
+    batch_size: int = 64  # batched_rrt: samples (extensions) per round at most, one model and one gate call a round
+    # batched_rrt: a round also has at most this fraction of the tree's vertices as samples (at least 8), so the
+    # tree a round sees is never far behind a sequential RRT's; 0: every round batch_size (docs/performance.md)
+    batch_tree_fraction: float = 0.25
     min_control_steps: int = 1  # one OMPL control lasts this many task actions ...
     max_control_steps: int = 1  # ... up to this many (candidates > 1 needs max_control_steps == 1)
     attempt_time_s: float = 60.0  # planning limit of one attempt (s of the budget clock; also capped by the budget)
@@ -84,6 +87,8 @@ class PlannerConfig:
                                     "(a candidate replaces the control of a one-step edge)")
         if self.batch_size < 1:
             raise RopePlanningError(f"batch_size must be >= 1, got {self.batch_size}")
+        if not 0.0 <= self.batch_tree_fraction <= 1.0:
+            raise RopePlanningError(f"batch_tree_fraction must be in [0, 1], got {self.batch_tree_fraction}")
         if self.planner == "batched_rrt" and (self.candidates_per_extension > 1 or self.max_control_steps > 1):
             raise RopePlanningError("planner batched_rrt grows one-step edges from one control per sample: it "
                                     "needs candidates_per_extension == 1 and max_control_steps == 1 (batch_size "
