@@ -13,7 +13,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import time
 from pathlib import Path
 
@@ -111,3 +113,23 @@ def run_batched(task, dyn, clf, models, scene, extensions: int, batches: list[in
               f"{sum(r['solved'] for r in runs)}/{len(runs)}, attempts " + " ".join(str(r["attempts"]) for r in runs)
               + ", wall s " + " ".join(f"{r['wall_s']:.1f}" for r in runs), flush=True)
     return fig
+
+
+def batched_main(args, task, scene, dyn, clf, source: str, ref_us: float) -> int:
+    """`bench_planner.py --batched`: every figure above beside `ref_us`, the bare torch forward at batch 1."""
+    from rope_planning.models import default_models_dir, load_model_bundle
+
+    load = os.getloadavg()
+    print(f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}; "
+          f"bare torch dynamics forward, batch 1: {ref_us:.0f} us")
+    models = load_model_bundle(args.models or default_models_dir(task.name), task)
+    fig = run_batched(task, dyn, clf, models, scene, args.extensions, args.batches, args.fractions, args.plan_limit,
+                      args.repeats, args.plan_seeds)
+    fig |= {"dynamics_b1_us": ref_us, "load_before": list(load), "load_after": list(os.getloadavg())}
+    print(f"per extension / bare forward: OMPL RRT {fig['ompl_ext_us'] / ref_us:.2f}x; "
+          + ", ".join(f"{k[:-7]}: {v / ref_us:.2f}x" for k, v in fig.items()
+                      if k.startswith("batched") and k.endswith("_ext_us"))
+          + f"; load average after {fig['load_after'][0]:.1f}")
+    if args.json:
+        args.json.write_text(json.dumps({"task": task.name, "models": source, **fig}, indent=1) + "\n")
+    return 0

@@ -231,31 +231,6 @@ def time_to_plan(task, dyn, clf, k: int, scene_seeds: list[int], limit: float) -
     return out
 
 
-def batched_main(args, task, scene, dyn, clf, source: str) -> int:
-    """`--batched`: the bare torch forward (the reference), then scripts/bench_batched.py's figures."""
-    import os
-
-    from bench_batched import run_batched  # scripts/ is on sys.path when this script runs
-
-    from rope_planning.models import default_models_dir, load_model_bundle
-    load = os.getloadavg()
-    ref = float(np.median([1e6 * model_forward(task, scene, dyn, clf, 1)["dynamics"] for _ in range(args.repeats)]))
-    print(f"load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}; bare torch dynamics forward, batch 1: {ref:.0f} us")
-    models = load_model_bundle(args.models or default_models_dir(task.name), task)
-    fig = run_batched(task, dyn, clf, models, scene, args.extensions, args.batches, args.fractions, args.plan_limit,
-                      args.repeats, args.plan_seeds)
-    fig["dynamics_b1_us"] = ref
-    fig["load_before"] = list(load)
-    fig["load_after"] = list(os.getloadavg())
-    print(f"per extension / bare forward: OMPL RRT {fig['ompl_ext_us'] / ref:.2f}x; "
-          + ", ".join(f"{k[:-7]}: {v / ref:.2f}x" for k, v in fig.items()
-                      if k.startswith("batched") and k.endswith("_ext_us"))
-          + f"; load average after {fig['load_after'][0]:.1f}")
-    if args.json:
-        args.json.write_text(json.dumps({"task": task.name, "models": source, **fig}, indent=1) + "\n")
-    return 0
-
-
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--task", default="dragging", choices=["dragging", "dual"])
@@ -283,7 +258,10 @@ def main() -> int:
     devices = args.device or ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
     print(f"task {task.name}; {source}; torch threads 1; torch devices {', '.join(devices)}")
     if args.batched:
-        return batched_main(args, task, scene, dyn, clf, source)
+        from bench_batched import batched_main  # scripts/ is on sys.path when this script runs
+
+        ref = float(np.median([1e6 * model_forward(task, scene, dyn, clf, 1)["dynamics"] for _ in range(args.repeats)]))
+        return batched_main(args, task, scene, dyn, clf, source, ref)
     ks = (1, 2, 4, 8)
     rows: dict[str, list[float]] = {}
 
