@@ -28,7 +28,7 @@ import torch
 
 from rope_planning.models.classifier import load_classifier
 from rope_planning.models.dynamics import load_dynamics
-from rope_planning.models.paired_tests import sign_flip_test
+from rope_planning.models.paired_tests import bootstrap_rate_ci, sign_flip_test
 from rope_planning.models.recovery import load_recovery
 from rope_planning.models.recovery_evaluation import escape_figures, escape_outcomes
 from rope_planning.models.recovery_training import held_out_stuck_states
@@ -113,6 +113,8 @@ def main() -> int:
     p.add_argument("--eval-seed", type=int, default=0, help="seed of the state draw and the sampled actions")
     p.add_argument("--max-minutes", type=float, default=3.0, help="training cap per seed (train.max_minutes)")
     p.add_argument("--no-model-based", action="store_true", help="skip the model-based chooser")
+    p.add_argument("--ceiling-states", type=int, default=0,
+                   help="on the first M states, also simulate all candidates: ceiling of any best-of-n chooser")
     p.add_argument("overrides", nargs="*", help="more training overrides, e.g. extra_actions=16")
     args = p.parse_args()
     torch.set_num_threads(1)
@@ -157,15 +159,32 @@ def main() -> int:
             {"network": np.asarray(ens["network"], bool), "random": random}, seed=args.eval_seed)
     base = escape_figures({c: np.asarray(base_out[c], bool) for c in choosers}, seed=args.eval_seed) \
         if "model_based" in choosers else {}
+    ceiling = {}
+    if args.ceiling_states:
+        m = min(args.ceiling_states, len(order))
+        ceil = cached(args.out / f"ceiling_e{args.eval_seed}_m{m}.json", lambda: escape_outcomes(
+            None, dynamics, classifier, data.task, states[:m], scenes[:m], args.eval_seed, n, stuck,
+            ("any_candidate",)))
+        lo, hi = bootstrap_rate_ci(np.asarray(ceil["any_candidate"], bool), seed=args.eval_seed)
+        ceiling = {"states": m, "escape_rate_any_candidate": float(np.mean(ceil["any_candidate"])),
+                   "ci_low": lo, "ci_high": hi, "escape_rate_random_same_states": float(random[:m].mean()),
+                   "escape_rate_network_same_states": float(net_all[:m].mean())}
     result = {"dynamics": str(args.dynamics), "classifier": str(args.classifier), "heldout": str(args.heldout),
               "train_data": str(args.train_data), "overrides": args.overrides, "stuck_states": len(ex),
               "evaluated_states": len(order), "eval_seed": args.eval_seed, "per_seed": rows, "pooled": pooled,
-              "model_based": base, "seed_ensemble": extra, "evaluate_seconds": round(time.perf_counter() - started, 1),
+              "model_based": base, "seed_ensemble": extra,
+              "ceiling": ceiling, "evaluate_seconds": round(time.perf_counter() - started, 1),
               "train_seconds": {k: (r / "train_seconds.txt").read_text().strip()
                                 for k, r in runs.items() if (r / "train_seconds.txt").exists()}}
     (args.out / "recovery_seeds.json").write_text(json.dumps(result, indent=1, default=float) + "\n")
     table = markdown(rows, pooled, base, extra, len(order))
     (args.out / "recovery_seeds.md").write_text(table)
+    if ceiling:
+        table += (f"\nCeiling (any of the {n} candidates escapes), first {ceiling['states']} states: "
+                  f"{ceiling['escape_rate_any_candidate']:.3f} [{ceiling['ci_low']:.3f}, {ceiling['ci_high']:.3f}]"
+                  f" (network, seeds pooled: {ceiling['escape_rate_network_same_states']:.3f}; random: "
+                  f"{ceiling['escape_rate_random_same_states']:.3f}).\n")
+        (args.out / "recovery_seeds.md").write_text(table)
     print(table + f"\nwrote {args.out / 'recovery_seeds.json'}, {args.out / 'recovery_seeds.md'}")
     return 0
 
