@@ -65,6 +65,11 @@ def test_labels_of_a_zero_motion_model_are_the_true_motions(cluttered, median_th
     # horizon 2: the second transition of a window is kept only if its start (after one step) agrees
     lt2 = label_transitions(ZeroMotion(), cluttered, median_threshold, horizon=2)
     assert len(lt2) == len(lt) + int((moves[:, :-1] < median_threshold).sum())
+    assert not lt.step.any() and (lt2.step == 1).sum() == len(lt2) - len(lt)
+    # a chained step starts from the zero-motion prediction s_k: its error is the two-step move
+    two = rope_error(cluttered.task, cluttered.states[:, 2:], cluttered.states[:, :-2])
+    kept = moves[:, :-1] < median_threshold
+    np.testing.assert_allclose(np.sort(lt2.error[lt2.step == 1]), np.sort(two[kept]), rtol=1e-5)
 
 
 def test_balance_gives_equal_classes():
@@ -123,6 +128,9 @@ def test_classifier_trains_evaluates_and_round_trips(cluttered, median_threshold
     assert diff["difference"] == pytest.approx(
         figs["classifier"]["auroc"] - figs["baselines"]["ensemble_disagreement"]["auroc"])
     assert set(boot["paired_difference"]) == {"ensemble_disagreement", "collision_check", "nearest_neighbour"}
+    steps = figs["by_window_step"]  # label_horizon=1: every window is one step from the true state
+    assert steps["first_step"]["n"] == figs["classifier"]["n"] and steps["chained"]["n"] == 0
+    assert steps["first_step"]["classifier_auroc"] == pytest.approx(figs["classifier"]["auroc"])
 
 
 def test_recovery_probability_of_planted_classifiers(cluttered):

@@ -20,7 +20,7 @@ from scipy.spatial import cKDTree
 from scipy.special import expit
 
 from rope_planning.geometry.sdf import scene_sdf
-from rope_planning.models.bootstrap import TrajectoryBootstrap
+from rope_planning.models.bootstrap import TrajectoryBootstrap, interval
 from rope_planning.models.calibration import reliability_bins, uncalibrated_logits
 from rope_planning.models.classifier import LearnedClassifier
 from rope_planning.models.classifier_training import encode
@@ -112,6 +112,24 @@ def bootstrap_figures(labels: np.ndarray, trajectory: np.ndarray, probs: np.ndar
     return out
 
 
+def window_step_figures(lt: LabeledTransitions, probs: np.ndarray, n_resamples: int) -> dict[str, Any]:
+    """AUROC of the classifier and of the disagreement on first steps of windows (from the true
+    state) and on chained steps (from the model's own prediction), with trajectory-bootstrap CIs."""
+    out: dict[str, Any] = {}
+    for name, mask in (("first_step", lt.step == 0), ("chained", lt.step > 0)):
+        y = lt.label[mask]
+        row: dict[str, Any] = {"n": int(mask.sum()), "positive_fraction": float(np.mean(y)) if mask.any() else np.nan,
+                               "classifier_auroc": auroc(y, probs[mask]),
+                               "disagreement_auroc": auroc(y, -lt.disagreement[mask])}
+        if n_resamples and mask.any():
+            boot = TrajectoryBootstrap(y, lt.trajectory[mask], n_resamples)
+            c, d = boot.auroc(probs[mask]), boot.auroc(-lt.disagreement[mask])
+            row["classifier_auroc_ci"], row["disagreement_auroc_ci"] = interval(c), interval(d)
+            row["difference"] = boot.paired(c, d, row["classifier_auroc"] - row["disagreement_auroc"])
+        out[name] = row
+    return out
+
+
 def classifier_probabilities(clf: LearnedClassifier, lt: LabeledTransitions) -> tuple[np.ndarray, np.ndarray]:
     """-> (calibrated p [N], p before calibration [N]) of the labelled transitions."""
     vec, grid = encode(clf, lt)
@@ -158,6 +176,7 @@ def evaluate_classifier(clf: LearnedClassifier, dynamics: Any, data: TrajectoryS
         scores["nearest_neighbour"] = (nn_score, nn_score > nn["score_threshold"])
     if n_resamples:
         out["bootstrap"] = bootstrap_figures(labels, lt.trajectory, probs, scores, n_resamples)
+    out["by_window_step"] = window_step_figures(lt, probs, n_resamples)
     out["seconds_per_query_batch1"] = query_cost(clf, lt, 1, 300)
     out["seconds_per_query_batch256"] = query_cost(clf, lt, 256, 10)
     twin = fast_classifier(clf)

@@ -23,7 +23,8 @@ CHUNK = 2048
 class LabeledTransitions:
     """N labelled transitions: start states [N, S] (as the model saw them), actions [N, A],
     predicted next [N, S], true next [N, S], error [N] (m), label [N] bool, disagreement [N] (m^2),
-    trajectory index [N] and obstacles per sample."""
+    trajectory index [N], obstacles per sample and the transition's step in its window [N] (0: it
+    starts from the true state; j > 0: from the model's own j-step prediction, as when chained)."""
 
     states: np.ndarray
     actions: np.ndarray
@@ -34,6 +35,7 @@ class LabeledTransitions:
     disagreement: np.ndarray
     trajectory: np.ndarray
     obstacles: list[list[Any]]
+    step: np.ndarray
 
     def __len__(self) -> int:
         return len(self.label)
@@ -43,7 +45,7 @@ class LabeledTransitions:
         return LabeledTransitions(self.states[index], self.actions[index], self.predicted[index],
                                   self.true_next[index], self.error[index], self.label[index],
                                   self.disagreement[index], self.trajectory[index],
-                                  [self.obstacles[i] for i in index])
+                                  [self.obstacles[i] for i in index], self.step[index])
 
     def of_trajectories(self, trajectories: np.ndarray) -> LabeledTransitions:
         return self.subset(np.nonzero(np.isin(self.trajectory, trajectories))[0])
@@ -68,7 +70,7 @@ def label_transitions(dynamics: Any, data: TrajectorySet, threshold: float, star
     task = data.task
     m, t = len(data), data.steps
     obstacles = [sc.obstacles for sc in data.scenes]
-    cols: dict[str, list[np.ndarray]] = {k: [] for k in ("s", "a", "p", "n", "e", "d", "traj")}
+    cols: dict[str, list[np.ndarray]] = {k: [] for k in ("s", "a", "p", "n", "e", "d", "traj", "j")}
     for k in range(t):
         pred = data.states[:, k].astype(np.float32)
         for j in range(min(horizon, t - k)):
@@ -77,14 +79,15 @@ def label_transitions(dynamics: Any, data: TrajectorySet, threshold: float, star
             nxt, dis = _predict(dynamics, pred, action, obstacles)
             keep = rope_error(task, pred, true_now) < start_threshold
             for key, val in (("s", pred), ("a", action), ("p", nxt), ("n", true_next),
-                             ("e", rope_error(task, nxt, true_next)), ("d", dis), ("traj", np.arange(m))):
+                             ("e", rope_error(task, nxt, true_next)), ("d", dis), ("traj", np.arange(m)),
+                             ("j", np.full(m, j))):
                 cols[key].append(val[keep])
             pred = nxt.astype(np.float32)
     traj = np.concatenate(cols["traj"])
     err = np.concatenate(cols["e"])
     return LabeledTransitions(np.concatenate(cols["s"]), np.concatenate(cols["a"]), np.concatenate(cols["p"]),
                               np.concatenate(cols["n"]), err, err < threshold, np.concatenate(cols["d"]), traj,
-                              [obstacles[i] for i in traj])
+                              [obstacles[i] for i in traj], np.concatenate(cols["j"]))
 
 
 def balance(labels: np.ndarray, rng: np.random.Generator, cap: int = 0) -> np.ndarray:
