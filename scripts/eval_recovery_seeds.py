@@ -159,6 +159,9 @@ def main() -> int:
             {"network": np.asarray(ens["network"], bool), "random": random}, seed=args.eval_seed)
     base = escape_figures({c: np.asarray(base_out[c], bool) for c in choosers}, seed=args.eval_seed) \
         if "model_based" in choosers else {}
+    if base:  # does the network beat the model-based chooser it replaces? (same candidates)
+        mb = np.asarray(base_out["model_based"], bool)
+        pooled["sign_flip_p_network_gt_model_based"] = sign_flip_test(net_all.mean(1) - mb, N_PERM, args.eval_seed)
     ceiling = {}
     if args.ceiling_states:
         m = min(args.ceiling_states, len(order))
@@ -178,13 +181,16 @@ def main() -> int:
                                 for k, r in runs.items() if (r / "train_seconds.txt").exists()}}
     (args.out / "recovery_seeds.json").write_text(json.dumps(result, indent=1, default=float) + "\n")
     table = markdown(rows, pooled, base, extra, len(order))
-    (args.out / "recovery_seeds.md").write_text(table)
+    if base:
+        table += (f"\nNetwork (seeds pooled) vs model-based chooser: {net_all.mean():.3f} vs "
+                  f"{base['escape_rate_model_based']:.3f}, one-sided sign-flip p = "
+                  f"{_p(pooled['sign_flip_p_network_gt_model_based'])}.\n")
     if ceiling:
         table += (f"\nCeiling (any of the {n} candidates escapes), first {ceiling['states']} states: "
                   f"{ceiling['escape_rate_any_candidate']:.3f} [{ceiling['ci_low']:.3f}, {ceiling['ci_high']:.3f}]"
                   f" (network, seeds pooled: {ceiling['escape_rate_network_same_states']:.3f}; random: "
                   f"{ceiling['escape_rate_random_same_states']:.3f}).\n")
-        (args.out / "recovery_seeds.md").write_text(table)
+    (args.out / "recovery_seeds.md").write_text(table)
     print(table + f"\nwrote {args.out / 'recovery_seeds.json'}, {args.out / 'recovery_seeds.md'}")
     return 0
 
