@@ -79,3 +79,14 @@ def test_reliability_bins_count_and_frequency():
     assert r["count"] == [2, 0, 0, 0, 0, 1, 0, 0, 0, 3]
     assert r["observed"][0] == 0.5 and r["observed"][9] == pytest.approx(2 / 3)
     assert r["mean_predicted"][5] == pytest.approx(0.55) and np.isnan(r["observed"][1])
+
+
+def test_folding_leaves_the_log_error_output_alone():
+    task = make_task("dragging")
+    clf = LearnedClassifier(task, ClassifierConfig(hidden=[8], error_weight=1.0, use_disagreement=False), 0.05)
+    x = torch.randn(1, 5, clf.net.mlp._layers[0][0].shape[1])
+    before = clf.net.mlp(x).detach().clone()
+    fold_platt(clf.net.mlp, 2.0, -1.0)
+    after = clf.net.mlp(x).detach()
+    torch.testing.assert_close(after[..., 0], 2.0 * before[..., 0] - 1.0)
+    torch.testing.assert_close(after[..., 1], before[..., 1])

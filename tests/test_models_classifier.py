@@ -11,6 +11,7 @@ from rope_planning.models.classifier import load_classifier
 from rope_planning.models.classifier_evaluation import evaluate_classifier
 from rope_planning.models.classifier_training import train_classifier
 from rope_planning.models.config import load_config
+from rope_planning.models.fast_classifier import fast_classifier
 from rope_planning.models.features import occupancy_features, primitive_arrays, sdf_features
 from rope_planning.models.interfaces import ReliabilityClassifier, RecoveryModel
 from rope_planning.models.recovery import true_recovery_probability
@@ -131,6 +132,20 @@ def test_classifier_trains_evaluates_and_round_trips(cluttered, median_threshold
     steps = figs["by_window_step"]  # label_horizon=1: every window is one step from the true state
     assert steps["first_step"]["n"] == figs["classifier"]["n"] and steps["chained"]["n"] == 0
     assert steps["first_step"]["classifier_auroc"] == pytest.approx(figs["classifier"]["auroc"])
+
+
+def test_members_and_log_error_output_train_and_keep_the_twin_exact(cluttered, median_threshold):
+    overrides = TINY + [f"threshold={median_threshold}", "label_horizon=2", "members=2", "error_weight=0.5",
+                        "contact_features=true"]
+    clf, _, stats = train_classifier(ZeroMotion(), cluttered, load_config("classifier", "classifier", overrides),
+                                     progress=False)
+    s, a = cluttered.states[:8, 1], cluttered.actions[:8, 1]
+    vec, _ = clf.features(s, a, s, cluttered.scenes[0].obstacles, np.full(8, 1e-3))
+    assert clf.net.member_outputs(torch.from_numpy(vec)).shape == (2, 8, 2)
+    assert clf.calibration["val_nll_after"] <= clf.calibration["val_nll_before"] + 1e-9
+    twin = fast_classifier(clf)
+    np.testing.assert_allclose(twin.p_reliable(s, a, s, cluttered.scenes[0].obstacles, np.full(8, 1e-3)),
+                               clf.p_reliable(s, a, s, cluttered.scenes[0].obstacles, np.full(8, 1e-3)), atol=1e-5)
 
 
 def test_recovery_probability_of_planted_classifiers(cluttered):

@@ -40,11 +40,11 @@ def fit_platt(logits: np.ndarray, labels: np.ndarray) -> tuple[float, float]:
 
 
 def fold_platt(mlp: Any, a: float, b: float) -> None:
-    """Scale the last layer of an `EnsembleMLP` (one logit output) in place: logit -> a * logit + b."""
+    """Scale the last layer's first output (the logit) of an `EnsembleMLP` in place: logit -> a * logit + b."""
     w, bias = mlp._layers[-1]
     with torch.no_grad():
-        w.mul_(a)
-        bias.mul_(a).add_(b)
+        w[..., 0].mul_(a)
+        bias[..., 0].mul_(a).add_(b)
 
 
 def calibrate(clf: Any, val_logits: np.ndarray, val_labels: np.ndarray) -> dict[str, Any]:

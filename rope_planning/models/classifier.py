@@ -56,14 +56,19 @@ class ClassifierNet(nn.Module):
         self.norm = Normalizer(vec_dim)
         self.grid = GridEncoder(grid_shape, config.conv_channels) if grid_shape else None
         in_dim = vec_dim + (self.grid.out_dim if self.grid else 0)
-        self.mlp = EnsembleMLP(in_dim, 1, config.hidden, config.members, config.dropout, config.train.seed)
+        outputs = 2 if config.error_weight > 0 else 1  # [logit, predicted log10(error / threshold)]
+        self.mlp = EnsembleMLP(in_dim, outputs, config.hidden, config.members, config.dropout, config.train.seed)
 
-    def member_logits(self, vec: torch.Tensor, grid: torch.Tensor | None = None) -> torch.Tensor:
-        """-> [K, B] the logit of each of the K members (each is trained on its own loss)."""
+    def member_outputs(self, vec: torch.Tensor, grid: torch.Tensor | None = None) -> torch.Tensor:
+        """-> [K, B, O] every member's outputs: the logit, then (with `error_weight`) the log error."""
         z = self.norm(vec)
         if self.grid is not None:
             z = torch.cat([z, self.grid(grid)], dim=-1)
-        return self.mlp(z[None].expand(self.mlp.members, -1, -1))[..., 0]
+        return self.mlp(z[None].expand(self.mlp.members, -1, -1))
+
+    def member_logits(self, vec: torch.Tensor, grid: torch.Tensor | None = None) -> torch.Tensor:
+        """-> [K, B] the logit of each of the K members (each is trained on its own loss)."""
+        return self.member_outputs(vec, grid)[..., 0]
 
     def forward(self, vec: torch.Tensor, grid: torch.Tensor | None = None) -> torch.Tensor:
         """-> [B] the members' mean logit."""

@@ -40,13 +40,23 @@ def encode(clf: LearnedClassifier, lt: LabeledTransitions) -> tuple[torch.Tensor
     return vec, (torch.from_numpy(np.concatenate(grids)) if grids else None)
 
 
+def log_error_target(lt: LabeledTransitions, threshold: float) -> torch.Tensor:
+    """The auxiliary regression target log10(error / threshold), clipped to [-2, 1]: [N] float32."""
+    return torch.from_numpy(np.clip(np.log10(np.maximum(lt.error, 1e-9) / threshold), -2.0, 1.0).astype(np.float32))
+
+
 def bce_loss(clf: LearnedClassifier, vec: torch.Tensor, grid: torch.Tensor | None, labels: torch.Tensor,
-             pos_weight: float) -> Any:
+             pos_weight: float, log_error: torch.Tensor | None = None, error_weight: float = 0.0) -> Any:
+    """Mean over members of the weighted BCE, plus `error_weight` x the MSE of the log-error output."""
     def loss(idx: np.ndarray) -> torch.Tensor:
         g = grid[idx].float() if grid is not None else None
-        logits = clf.net.member_logits(vec[idx], g)
-        return torch.nn.functional.binary_cross_entropy_with_logits(
+        out = clf.net.member_outputs(vec[idx], g)
+        logits = out[..., 0]
+        total = torch.nn.functional.binary_cross_entropy_with_logits(
             logits, labels[idx].expand_as(logits), pos_weight=torch.tensor(pos_weight, device=logits.device))
+        if error_weight > 0 and log_error is not None:
+            total = total + error_weight * ((out[..., 1] - log_error[idx]) ** 2).mean()
+        return total
     return loss
 
 
@@ -85,14 +95,16 @@ def train_classifier(dynamics: Any, data: TrajectorySet, config: ClassifierConfi
     vy = torch.from_numpy(val.label.astype(np.float32))
     pos_weight = float((1 - ty).sum() / ty.sum().clamp(min=1))
     clf.to(device)
-    tv, vv, ty, vy = (t.to(device) for t in (tv, vv, ty, vy))
+    te, ve = log_error_target(train, threshold), log_error_target(val, threshold)
+    tv, vv, ty, vy, te, ve = (t.to(device) for t in (tv, vv, ty, vy, te, ve))
     tg, vg = (None if g is None else g.to(device) for g in (tg, vg))
     run = None
     if out is not None:
         run = prepare_run_dir(out, config_to_dict(config), {
             "dataset_id": data.dataset_id, "task": data.task.name, **stats, "val_trajectories": val_traj.tolist()})
-    result = fit(clf.net, bce_loss(clf, tv, tg, ty, pos_weight), len(ty), len(vy), config.train,
-                 val_loss_fn=bce_loss(clf, vv, vg, vy, pos_weight) if len(vy) else None,
+    ew = config.error_weight
+    result = fit(clf.net, bce_loss(clf, tv, tg, ty, pos_weight, te, ew), len(ty), len(vy), config.train,
+                 val_loss_fn=bce_loss(clf, vv, vg, vy, pos_weight, ve, ew) if len(vy) else None,
                  log_path=run / "metrics.jsonl" if run else None, desc=f"classifier ({config.encoder})",
                  progress=progress)
     if config.calibrate and len(vy) and len(torch.unique(vy)) == 2:

@@ -109,6 +109,7 @@ class ClassifierConfig:
     contact_features: bool = False  # features.contact_features: distance change, segment minimum, near flags
     contact_margin: float = 0.03  # m: "near an obstacle" for the contact features
     members: int = 1  # independently initialised MLPs, each with its own loss; p from their mean logit
+    error_weight: float = 0.0  # > 0: a second output regresses log10(error / threshold), this weight x MSE
     train: TrainConfig = field(default_factory=lambda: TrainConfig(val_fraction=0.2))
 
     def __post_init__(self) -> None:
