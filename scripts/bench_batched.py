@@ -5,6 +5,8 @@
                     classifier evaluated on every transition (threshold -1: all accepted, so the tree grows)
   model evaluations transitions sent to the dynamics model per second of planning: the runs above, and
                     MPPI (pytorch_mppi, `mppi_samples` x `mppi_horizon` per pass) on the same model
+  --profile         timers around each part of a batched_rrt run (per extension: nearest neighbour, gripper
+                    validity, dynamics, classifier, the rest)
   time to a plan    CPU seconds (time.process_time: machine load changes it little) of method
                     `classifier` to its first exact plan on each scene of data/suites/<task>_quick, plan
                     only: attempts from the scene's start with seeds 0, 1, ... (as a trial's first
@@ -22,12 +24,14 @@ from pathlib import Path
 import numpy as np
 
 from rope_planning.models.fast_inference import fast_dynamics
+from rope_planning.planning import gated_extension
 from rope_planning.planning.batched_rrt import BatchedRrtPlanner
 from rope_planning.planning.config import PlannerConfig
 from rope_planning.planning.methods import MethodContext, make_method
 from rope_planning.planning.mppi_planner import MppiPlanner
 from rope_planning.planning.ompl_planner import OmplPlanner
 from rope_planning.planning.transition_gates import ClassifierGate
+from rope_planning.planning.tree_neighbours import TreeNeighbours
 from rope_planning.scenes.scene import Scene
 
 
@@ -115,6 +119,40 @@ def run_batched(task, dyn, clf, models, scene, extensions: int, batches: list[in
     return fig
 
 
+def _timed(owner, name: str, totals: dict[str, float], key: str) -> None:
+    fn = getattr(owner, name)
+
+    def wrapper(*args, **kwargs):
+        t = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            totals[key] = totals.get(key, 0.0) + time.perf_counter() - t
+    setattr(owner, name, wrapper)
+
+
+def profile_batched(task, scene, dyn, clf, extensions: int) -> dict[str, float]:
+    """Microseconds per extension in each part of a default batched_rrt run (as `tree_run`)."""
+    totals: dict[str, float] = {}
+    gate = ClassifierGate(clf, scene.obstacles, threshold=-1.0)
+    planner = BatchedRrtPlanner(task, scene.obstacles, scene.goal + np.array([10.0, 10.0, 0.0]), dyn, gate,
+                                PlannerConfig(planner="batched_rrt"))
+    saved = TreeNeighbours.nearest, gated_extension.check_many
+    try:
+        _timed(TreeNeighbours, "nearest", totals, "nearest neighbour")
+        _timed(gated_extension, "check_many", totals, "gripper validity")
+        _timed(planner.extender, "predict", totals, "dynamics")
+        _timed(planner.extender.gate, "accept", totals, "classifier")
+        r = planner.plan(scene.start, math.inf, max_extensions=extensions)
+    finally:
+        TreeNeighbours.nearest, gated_extension.check_many = saved
+    n = r.stats["extensions"]
+    us = {k: 1e6 * v / n for k, v in totals.items()}
+    us["rest (sampling, clipping, bounds, booking, tree)"] = 1e6 * r.planning_time / n - sum(us.values())
+    us["total"] = 1e6 * r.planning_time / n
+    return us
+
+
 def batched_main(args, task, scene, dyn, clf, source: str, ref_us: float) -> int:
     """`bench_planner.py --batched`: every figure above beside `ref_us`, the bare torch forward at batch 1."""
     from rope_planning.models import default_models_dir, load_model_bundle
@@ -125,6 +163,10 @@ def batched_main(args, task, scene, dyn, clf, source: str, ref_us: float) -> int
     models = load_model_bundle(args.models or default_models_dir(task.name), task)
     fig = run_batched(task, dyn, clf, models, scene, args.extensions, args.batches, args.fractions, args.plan_limit,
                       args.repeats, args.plan_seeds)
+    if args.profile:
+        us = profile_batched(task, scene, dyn, clf, args.extensions)
+        fig |= {f"profile_batched_{k}_us": v for k, v in us.items()}
+        print("profile, batched_rrt (us per extension): " + ", ".join(f"{k} {v:.0f}" for k, v in us.items()))
     fig |= {"dynamics_b1_us": ref_us, "load_before": list(load), "load_after": list(os.getloadavg())}
     print(f"per extension / bare forward: OMPL RRT {fig['ompl_ext_us'] / ref_us:.2f}x; "
           + ", ".join(f"{k[:-7]}: {v / ref_us:.2f}x" for k, v in fig.items()
