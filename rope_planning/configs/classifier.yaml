@@ -11,6 +11,12 @@ label_horizon: 3       # open-loop steps per labelling window; the start of each
 max_examples: 0        # 0 = all
 downsample: false      # balance by class weights on all data (down-sampling to equal counts measured worse)
 dropout: 0.0
+calibrate: true        # Platt scaling on the validation trajectories, folded into the last layer (ECE 0.14 -> 0.02)
+# Levers measured on held-out data at 1500 cluttered trajectories (docs/models.md, "Levers"):
+members: 5             # mean logit of 5 MLPs: dragging AUROC +0.007 [+0.004, +0.010] over 1, dual +0.000; +0.03 ms
+contact_features: false  # distance change, segment minimum, near flags, penetration: -0.002 / -0.003, +0.06 ms
+contact_margin: 0.03
+error_weight: 0.0      # auxiliary log-error output at 0.5: +0.005 [-0.000, +0.010] / +0.002 [-0.007, +0.010]
 train:
   lr: 0.001
   batch_size: 64
