@@ -38,7 +38,9 @@ def add_planner_options(p: argparse.ArgumentParser, budget: float) -> None:
                    help="seed of the trial's random numbers (OMPL sampling, recovery actions): same seed, same "
                         "trial apart from timings (with --budget-clock extensions: the same record, byte for byte)")
     p.add_argument("--planner", choices=PLANNER_NAMES, default=None,
-                   help=f"OMPL control planner (SST is not offered: the ompl 2.0.1 bindings cannot build it) "
+                   help=f"OMPL control planner (RRT, KPIECE1, EST; SST is not offered: the ompl 2.0.1 bindings cannot "
+                        f"build it) or batched_rrt, the numpy RRT growing many children per model call "
+                        f"(docs/planning.md) "
                         f"(default: {defaults.planner})")
     p.add_argument("--attempt-time", type=positive_float, default=None, metavar="SECONDS",
                    help=f"planning time limit of one attempt in seconds, also capped by the budget left "
