@@ -35,7 +35,8 @@ def cluttered():
 
 @pytest.fixture(scope="module")
 def ensemble(free):
-    model, _ = train_dynamics(free, load_config("dynamics", overrides=TINY + ["ensemble_size=3"]), progress=False)
+    cfg = load_config("dynamics", overrides=TINY + ["variant=ensemble", "ensemble_size=3"])
+    model, _ = train_dynamics(free, cfg, progress=False)
     return model
 
 
