@@ -24,10 +24,10 @@ from rope_planning.models.checkpoint_checks import check_trained_with
 from rope_planning.models.config import RecoveryConfig, config_from_dict
 from rope_planning.models.features import per_sample_obstacles, sdf_feature_dim, sdf_features, to_local
 from rope_planning.models.networks import EnsembleMLP, Normalizer
-from rope_planning.sim.action_sampling import sample_valid_actions
 from rope_planning.tasks import Task
+from rope_planning.tasks.feasibility import sample_valid_actions
 
-ACCEPT = 0.5  # the planner's classifier threshold
+ACCEPT = Task.accept_threshold  # the planner's classifier threshold
 
 
 class RecoveryNet(nn.Module):
