@@ -19,7 +19,8 @@ from rope_planning.models.recovery import LearnedRecovery, WorldCache, true_reco
 from rope_planning.models.recovery_evaluation import CHOOSERS, timed_escape_figures
 from rope_planning.models.training import FitResult, fit, prepare_run_dir
 from rope_planning.models.trajectories import TrajectorySet, split_indices
-from rope_planning.sim import RopeEnv, sample_valid_actions
+from rope_planning.sim import RopeEnv
+from rope_planning.tasks.feasibility import sample_valid_actions
 
 
 @dataclass
