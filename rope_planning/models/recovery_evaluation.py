@@ -23,8 +23,9 @@ import numpy as np
 from rope_planning.models.paired_tests import bootstrap_rate_ci, bootstrap_ratio_ci, discordant, mcnemar_exact
 from rope_planning.models.recovery import WorldCache, true_recovery_probability
 from rope_planning.scenes import Scene
-from rope_planning.sim import RopeEnv, sample_valid_action, sample_valid_actions
+from rope_planning.sim import RopeEnv
 from rope_planning.tasks import Task
+from rope_planning.tasks.feasibility import sample_valid_action, sample_valid_actions
 
 CHOOSERS = ("network", "random", "model_based")
 DIAGNOSTICS = ("any_candidate",)
