@@ -19,6 +19,7 @@ from typing import Any
 import yaml
 
 from rope_planning.errors import RopePlanningError
+from rope_planning.tasks import task_class, task_names
 
 DYNAMICS_VARIANTS = ("deterministic", "gaussian", "ensemble", "dropout", "pe")
 CLASSIFIER_ENCODERS = ("sdf", "grid")
@@ -138,8 +139,8 @@ class RecoveryConfig:
 CONFIG_TYPES: dict[str, type] = {"dynamics": DynamicsConfig, "classifier": ClassifierConfig,
                                  "recovery": RecoveryConfig}
 
-# Label thresholds of the reference (m, flattened rope vector); see REFERENCE.md.
-DEFAULT_THRESHOLDS = {"dragging": 0.065, "dual": 0.04}
+# Label thresholds (m, flattened rope vector): each task's `label_threshold` (the reference's; REFERENCE.md).
+DEFAULT_THRESHOLDS = {n: task_class(n).label_threshold for n in task_names() if task_class(n).label_threshold}
 
 
 def preset_names() -> list[str]:
