@@ -12,6 +12,7 @@ import yaml
 from rope_planning.errors import RopePlanningError
 from rope_planning.models.config import _check_types as check_field_types  # the rules `train` applies
 from rope_planning.models.config import apply_overrides
+from rope_planning.tasks import Task, task_class, task_names
 
 OMPL_PLANNERS = ("RRT", "KPIECE1", "EST")  # the OMPL control planners offered
 # and the batched RRT in numpy (planning/batched_rrt.py): many children per model call
@@ -28,7 +29,7 @@ class PlannerConfig:
 
     # OMPL control planner RRT, KPIECE1, EST (SST: not constructible in ompl 2.0.1), or batched_rrt
     planner: str = "RRT"
-    accept_threshold: float = 0.5  # a transition is rejected when p(reliable) <= this
+    accept_threshold: float = Task.accept_threshold  # a transition is rejected when p(reliable) <= this
     max_consecutive_rejections: int = 32  # "not progressing" after this many rejected extensions in a row
     goal_bias: float = 0.05
     # k controls evaluated in one batched model call per extension; measured slower than k = 1 to a plan
@@ -160,7 +161,7 @@ def load_planner_config(path: str | Path | None = None, overrides: list[str] | N
 
 # Disagreement (trace of the ensemble covariance, m^2) above which `ensemble-gating` rejects: the square
 # of the classifier's label threshold (an ensemble spread of that size means errors of that size).
-ENSEMBLE_THRESHOLDS = {"dragging": 0.065 ** 2, "dual": 0.04 ** 2}
+ENSEMBLE_THRESHOLDS = {n: task_class(n).label_threshold ** 2 for n in task_names() if task_class(n).label_threshold}
 
 
 def ensemble_threshold(config: PlannerConfig, task_name: str) -> float:
