@@ -66,7 +66,7 @@ def test_every_float_flag_refuses_non_finite_values(value, capsys):
     for words, action in _all_options():
         if action.type in FLOAT_TYPES:
             assert main([*words, f"{action.option_strings[0]}={value}"]) == 1  # = form: "-inf" is no option
-            err = _one_line_error(capsys, words[0])
+            err = _one_line_error(capsys, " ".join(words))
             assert f"argument {action.option_strings[0]}" in err and "finite" in err
 
 
