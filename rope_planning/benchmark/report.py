@@ -18,8 +18,9 @@ from rope_planning.benchmark.statistics import compare_paired, success_curve, wi
 from rope_planning.benchmark.time_to_success import success_times
 from rope_planning.benchmark.trial_log import TrialLog
 from rope_planning.errors import RopePlanningError
+from rope_planning.tasks.base import Task
 
-SUCCESS_THRESHOLD = 0.05  # m, the tasks' goal tolerance
+SUCCESS_THRESHOLD = Task.goal_tolerance  # m, the tasks' goal tolerance
 CURVE_THRESHOLDS = np.round(np.linspace(0.0, 0.25, 251), 4)  # m
 DEFAULT_BASELINE = "no-classifier"
 
