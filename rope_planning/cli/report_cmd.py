@@ -57,7 +57,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--threshold", type=positive_float, default=SUCCESS_THRESHOLD, metavar="METRES",
-        help="success distance in m (default 0.05)"
+        help=f"success distance in m (default {SUCCESS_THRESHOLD:g}, the tasks' goal tolerance)"
     )
     p.set_defaults(func=run)
 
