@@ -58,14 +58,18 @@ def markdown_summary(summary: dict) -> str:
              f"cluttered trajectories collected with other seeds ({summary['seeds']['heldout_free']} / "
              f"{summary['seeds']['heldout_cluttered']}). Shipped checkpoints "
              f"{summary['checkpoint_mb']} MB; classifier shipped: `{summary['chosen_classifier']}`.", "",
-             "| dynamics | train (s) | 1-step (m) | 10-step (m) | zero motion (m) | constrained 1-step (m) | NLL "
-             "| within 1 / 2 sigma | OOD AUROC |", "|---|---|---|---|---|---|---|---|---|"]
+             "| dynamics | train (s) | 1-step (m) | 10-step (m) | zero motion (m) | constrained 1-step (m) "
+             "| NLL (unscaled) | within 1 / 2 sigma (unscaled 1 sigma) | OOD AUROC |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for name in ("dynamics", "full_dynamics"):
         d = fig[name]
+        raw_nll = f" ({_f(d['nll_uncalibrated'], 2)})" if d.get("nll_uncalibrated") is not None else ""
+        raw_cov = f" ({_f(d['within_1sigma_uncalibrated'], 2)})" if d.get("within_1sigma_uncalibrated") is not None \
+            else ""
         lines.append(f"| {name} | {sec['train_' + name]} | {_f(d['error_1step_m'], 4)} "
                      f"| {_f(d['error_multistep_m'], 4)} | {_f(d['zero_motion_error_1step_m'], 4)} "
-                     f"| {_f(d.get('constrained_error_1step_m'), 4)} "
-                     f"| {_f(d.get('nll'), 2)} | {_f(d.get('within_1sigma'), 2)} / {_f(d.get('within_2sigma'), 2)} "
+                     f"| {_f(d.get('constrained_error_1step_m'), 4)} | {_f(d.get('nll'), 2)}{raw_nll} "
+                     f"| {_f(d.get('within_1sigma'), 2)} / {_f(d.get('within_2sigma'), 2)}{raw_cov} "
                      f"| {_f(d.get('ood_auroc'))} |")
     lines += ["", "| classifier / baseline | accuracy | balanced acc. | precision | recall | AUROC | ECE "
                   "| batch 1 (ms) | batch 256 (ms/query) |", "|---|---|---|---|---|---|---|---|---|"]
@@ -80,6 +84,7 @@ def markdown_summary(summary: dict) -> str:
                 cost = f"| {_f(1e3 * c['seconds_per_query_batch1'])} | {_f(1e3 * c['seconds_per_query_batch256'], 4)}"
             lines.append(f"| {label} | {_f(m['accuracy'])} | {_f(m['balanced_accuracy'])} | {_f(m['precision'])} "
                          f"| {_f(m['recall'])} | {_f(m.get('auroc'))} | {_f(m.get('ece'))} {cost} |")
+    lines += classifier_statistics(fig["classifier"])
     unreliable = 1.0 - fig["classifier"]["baselines"]["always_reliable"]["accuracy"]
     lines += ["", f"Unreliable constrained transitions (held-out, at the task's label threshold): "
                   f"{100 * unreliable:.1f} %."]
@@ -89,7 +94,52 @@ def markdown_summary(summary: dict) -> str:
                   f"action {_f(r['escape_rate_network'], 2)} with the network's choice vs "
                   f"{_f(r['escape_rate_random'], 2)} with a random valid action; AUROC of the predicted probability "
                   f"for target > 0: {_f(r['target_auroc'], 2)}.", ""]
+    if summary.get("recovery_seeds_md"):
+        lines += ["Recovery at three training seeds (scripts/eval_recovery_seeds.py):", "",
+                  summary["recovery_seeds_md"].rstrip(), ""]
     return "\n".join(lines)
+
+
+def _ci(pair: list[float] | None, digits: int = 3) -> str:
+    return f"[{pair[0]:.{digits}f}, {pair[1]:.{digits}f}]" if pair else ""
+
+
+def classifier_statistics(c: dict) -> list[str]:
+    """Bootstrap CIs (trajectories resampled), the paired differences against each baseline, calibration."""
+    boot = c.get("bootstrap")
+    if not boot:
+        return []
+    out = ["", f"95 % CIs from {boot['resamples']} bootstrap resamples of the {boot['trajectories']} held-out "
+               f"trajectories: classifier AUROC {_f(c['classifier']['auroc'])} {_ci(boot['classifier']['auroc'])}, "
+               f"ECE {_f(c['classifier']['ece'])} {_ci(boot['classifier']['ece'])}"]
+    if "classifier_uncalibrated" in c:
+        out[-1] += f" (uncalibrated {_f(c['classifier_uncalibrated']['ece'])}, {c['calibration']['method']} scaling " \
+                   f"fitted on the run's validation trajectories)"
+    out[-1] += "."
+    out += ["", "| classifier minus | AUROC difference [95 % CI, paired] |", "|---|---|"]
+    for name, diff in boot.get("paired_difference", {}).items():
+        if "auroc" in diff:
+            out.append(f"| {name} | {diff['auroc']['difference']:+.3f} {_ci(diff['auroc']['ci'])} |")
+    return out
+
+
+def recovery_seeds(args: argparse.Namespace, runs: Path, out: Path, clut: str, clut_test: str,
+                   seconds: dict[str, float]) -> dict:
+    """The recovery network at training seeds 0-2 (seed 0 is the shipped run) against a random valid
+    action on the same held-out stuck states (scripts/eval_recovery_seeds.py); returns its JSON."""
+    seed0 = out / "seed0"
+    if not (seed0 / "model.safetensors").exists():
+        seed0.mkdir(parents=True, exist_ok=True)
+        for f in RUN_FILES:
+            shutil.copy2(runs / "recovery" / f, seed0 / f)
+    cmd = [sys.executable, str(REPO / "scripts" / "eval_recovery_seeds.py"), "--dynamics", str(runs / "dynamics"),
+           "--classifier", str(runs / "classifier"), "--train-data", clut, "--heldout", clut_test, "--out", str(out),
+           "--states", str(args.recovery_states), "--max-minutes", str(args.minutes)]
+    print("$ " + " ".join(cmd[1:]), flush=True)
+    started = time.perf_counter()
+    subprocess.run(cmd, check=True, cwd=REPO)
+    seconds["recovery_seeds"] = round(time.perf_counter() - started, 1)
+    return json.loads((out / "recovery_seeds.json").read_text())
 
 
 def main() -> int:
@@ -97,7 +147,9 @@ def main() -> int:
     p.add_argument("--task", required=True, choices=["dragging", "dual"])
     p.add_argument("--free", type=int, default=1000, help="unconstrained trajectories (reference: about 1,000)")
     p.add_argument("--free-steps", type=int, default=10)
-    p.add_argument("--cluttered", type=int, default=600, help="constrained trajectories (reference: about 1,000)")
+    p.add_argument("--cluttered", type=int, default=1500,
+                   help="constrained trajectories (reference: about 1,000; the classifier's AUROC still grows "
+                        "from 600 to 1,500, docs/models.md)")
     p.add_argument("--cluttered-steps", type=int, default=20)
     p.add_argument("--heldout", type=int, default=150,
                    help="trajectories of each held-out evaluation set (free and cluttered), collected with seeds "
@@ -106,7 +158,12 @@ def main() -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=int, help="cap on training epochs of every network (default: the presets')")
-    p.add_argument("--minutes", type=float, default=2.0, help="wall-clock cap per network's training (minutes)")
+    p.add_argument("--minutes", type=float, default=10.0,
+                   help="wall-clock cap per network's training (minutes); early stopping usually ends it first")
+    p.add_argument("--recovery-states", type=int, default=200,
+                   help="held-out stuck states for the 3-seed recovery comparison")
+    p.add_argument("--summary-only", action="store_true",
+                   help="only rewrite figures.md from the figures.json already in --out")
     p.add_argument("--skip-grid", action="store_true", help="do not train the occupancy-grid CNN classifier")
     p.add_argument("--work", type=Path, help="datasets and runs (default runs/models/<task>)")
     p.add_argument("--out", type=Path, help="shipped models (default data/models/<task>)")
@@ -120,6 +177,13 @@ def main() -> int:
     free_test, clut_test = str(work / "heldout_free"), str(work / "heldout_cluttered")
     if args.heldout_seed in (args.seed, args.seed + 1) or args.heldout_seed + 1 in (args.seed, args.seed + 1):
         p.error("--heldout-seed must differ from the training seeds (--seed and --seed + 1)")
+    if args.summary_only:
+        summary = json.loads((out / "figures.json").read_text())
+        seeds_md = work / "recovery_seeds" / "recovery_seeds.md"
+        summary["recovery_seeds_md"] = seeds_md.read_text() if seeds_md.exists() else ""
+        (out / "figures.md").write_text(markdown_summary(summary))
+        print(markdown_summary(summary))
+        return 0
     caps = [f"train.max_minutes={args.minutes}"] + ([f"train.max_epochs={args.epochs}"] if args.epochs else [])
     seconds: dict[str, float] = {}
     common = ["--task", args.task, "--workers", str(args.workers)]
@@ -160,6 +224,7 @@ def main() -> int:
     figures.update(clf_figures)
     train("recovery", "recovery", clut, "--dynamics", str(runs / "dynamics"), "--classifier", str(runs / chosen))
     figures["recovery"] = evaluate("recovery", "recovery", clut_test)
+    figures["recovery_seeds"] = recovery_seeds(args, runs, work / "recovery_seeds", clut, clut_test, seconds)
 
     ship = {"dynamics": "dynamics", "full_dynamics": "full_dynamics", "classifier": chosen, "recovery": "recovery"}
     for target, source in ship.items():
@@ -175,7 +240,8 @@ def main() -> int:
                "seeds": {"free": args.seed, "cluttered": args.seed + 1, "heldout_free": args.heldout_seed,
                          "heldout_cluttered": args.heldout_seed + 1},
                "chosen_classifier": chosen, "checkpoint_mb": round(size_mb, 2), "seconds": seconds,
-               "figures": figures}
+               "figures": figures,
+               "recovery_seeds_md": (work / "recovery_seeds" / "recovery_seeds.md").read_text()}
     (out / "figures.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
     (out / "figures.md").write_text(markdown_summary(summary))
     print(json.dumps({k: v for k, v in summary.items() if k != "figures"}, indent=1))
