@@ -28,11 +28,11 @@ import torch
 
 from rope_planning.models.classifier import load_classifier
 from rope_planning.models.dynamics import load_dynamics
-from rope_planning.models.paired_tests import bootstrap_rate_ci, sign_flip_test
+from rope_planning.learning.paired_tests import bootstrap_rate_ci, sign_flip_test
 from rope_planning.models.recovery import load_recovery
-from rope_planning.models.recovery_evaluation import escape_figures, escape_outcomes
-from rope_planning.models.recovery_training import held_out_stuck_states
-from rope_planning.models.trajectories import load_trajectories
+from rope_planning.learning.recovery_evaluation import escape_figures, escape_outcomes
+from rope_planning.learning.recovery_training import held_out_stuck_states
+from rope_planning.learning.trajectories import load_trajectories
 
 N_PERM = 100000  # sign flips of the pooled test
 

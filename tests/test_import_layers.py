@@ -21,7 +21,7 @@ LAYERS = [
     {"scenes"},
     {"data"},
     {"models"},
-    {"planning"},
+    {"planning", "learning"},  # each imports models, never the other
     {"benchmark"},
     {"viz"},
     {"envs"},
@@ -72,6 +72,16 @@ def test_every_package_has_a_layer():
 
 def test_imports_go_down_the_layers_only():
     assert _violations() == []
+
+
+def test_models_are_split_by_use():
+    """What `plan` loads (models) imports nothing of how it is made (learning), and the planner
+    imports no learning code; learning builds on models."""
+    for pkg, forbidden in (("models", "learning"), ("planning", "learning"), ("learning", "planning")):
+        users = [str(p.relative_to(ROOT)) for p in (ROOT / pkg).rglob("*.py") if forbidden in _imported_packages(p)]
+        assert users == [], (pkg, forbidden, users)
+    assert "models" in _imported_packages(ROOT / "learning" / "dynamics_training.py")  # the check sees a real one
+    assert not any(p.stem.endswith(("_training", "_evaluation")) for p in (ROOT / "models").glob("*.py"))
 
 
 def test_exceptions_are_still_needed():

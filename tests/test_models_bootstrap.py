@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from rope_planning.models.bootstrap import (TrajectoryBootstrap, interval, resample_weights, trajectory_index,
+from rope_planning.learning.bootstrap import (TrajectoryBootstrap, interval, resample_weights, trajectory_index,
                                             weighted_auroc, weighted_binary, weighted_ece, weighted_rate)
-from rope_planning.models.metrics import auroc, binary_metrics, expected_calibration_error
+from rope_planning.learning.metrics import auroc, binary_metrics, expected_calibration_error
 
 
 def sample(seed=0, trajectories=40, per=7):

@@ -8,16 +8,16 @@ from rope_planning.errors import RopePlanningError
 
 from rope_planning.geometry import Obstacle, scene_sdf
 from rope_planning.models.classifier import load_classifier
-from rope_planning.models.classifier_evaluation import evaluate_classifier
-from rope_planning.models.classifier_training import train_classifier
+from rope_planning.learning.classifier_evaluation import evaluate_classifier
+from rope_planning.learning.classifier_training import train_classifier
 from rope_planning.models.config import load_config
 from rope_planning.models.fast_classifier import fast_classifier
 from rope_planning.models.features import occupancy_features, primitive_arrays, sdf_features
 from rope_planning.models.interfaces import ReliabilityClassifier, RecoveryModel
-from rope_planning.models.recovery import true_recovery_probability
-from rope_planning.models.recovery_training import evaluate_recovery, train_recovery
-from rope_planning.models.reliability_labels import balance, label_transitions, rope_error
-from rope_planning.models.trajectories import simulate_trajectories
+from rope_planning.learning.recovery_labels import true_recovery_probability
+from rope_planning.learning.recovery_training import evaluate_recovery, train_recovery
+from rope_planning.learning.reliability_labels import balance, label_transitions, rope_error
+from rope_planning.learning.trajectories import simulate_trajectories
 from rope_planning.scenes import generate_scene
 from rope_planning.tasks import make_task
 

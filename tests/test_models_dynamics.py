@@ -10,13 +10,13 @@ from rope_planning.models import CheckpointError, load_dynamics
 from rope_planning.models.checkpoint import save_checkpoint
 from rope_planning.models.config import ConfigError, config_to_dict, load_config
 from rope_planning.models.dynamics import DynamicsNet, LearnedDynamics, rollout
-from rope_planning.models.dynamics_evaluation import evaluate_dynamics
-from rope_planning.models.dynamics_training import (calibrate_variance, fit_normalizers, make_windows, rollout_loss,
+from rope_planning.learning.dynamics_evaluation import evaluate_dynamics
+from rope_planning.learning.dynamics_training import (calibrate_variance, fit_normalizers, make_windows, rollout_loss,
                                                    train_dynamics)
-from rope_planning.models.metrics import gaussian_nll
+from rope_planning.learning.metrics import gaussian_nll
 from rope_planning.models.interfaces import DynamicsModel
 from rope_planning.models.networks import EnsembleMLP
-from rope_planning.models.trajectories import simulate_trajectories
+from rope_planning.learning.trajectories import simulate_trajectories
 from rope_planning.tasks import make_task
 
 TINY = ["hidden=[32,32]", "train.max_epochs=3", "train.batch_size=16"]

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rope_planning.models.metrics import (auroc, binary_metrics, classification_report,
+from rope_planning.learning.metrics import (auroc, binary_metrics, classification_report,
                                           expected_calibration_error, gaussian_nll, sigma_coverage)
 
 

@@ -5,10 +5,10 @@ import pytest
 import torch
 
 from rope_planning.errors import RopePlanningError
-from rope_planning.models.paired_tests import (bootstrap_rate_ci, bootstrap_ratio_ci, discordant, mcnemar_exact,
+from rope_planning.learning.paired_tests import (bootstrap_rate_ci, bootstrap_ratio_ci, discordant, mcnemar_exact,
                                                sign_flip_test)
-from rope_planning.models.recovery_evaluation import escape_figures, escape_outcomes
-from rope_planning.models.trajectories import simulate_trajectories
+from rope_planning.learning.recovery_evaluation import escape_figures, escape_outcomes
+from rope_planning.learning.trajectories import simulate_trajectories
 from rope_planning.tasks import make_task
 
 

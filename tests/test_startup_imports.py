@@ -14,7 +14,7 @@ import json, sys
 argv = json.loads(sys.argv[1])
 if argv is None:
     import rope_planning, rope_planning.models, rope_planning.planning, rope_planning.benchmark  # noqa: F401
-    import rope_planning.models.config, rope_planning.models.run_paths, rope_planning.sim  # noqa: F401
+    import rope_planning.models.config, rope_planning.learning.run_paths, rope_planning.sim  # noqa: F401
 else:
     from rope_planning.cli.main import main
     try:

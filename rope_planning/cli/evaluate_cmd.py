@@ -10,7 +10,7 @@ from typing import Any
 
 from rope_planning.cli.arg_types import nonnegative_int, output_file, positive_float, positive_int
 from rope_planning.models.devices import resolve_device
-from rope_planning.models.run_paths import dependency, run_info
+from rope_planning.learning.run_paths import dependency, run_info
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -99,8 +99,8 @@ def run_dynamics(args: argparse.Namespace) -> int:
     import torch  # lazy: --help and the other commands start without torch
 
     from rope_planning.models.dynamics import load_dynamics
-    from rope_planning.models.dynamics_evaluation import evaluate_dynamics
-    from rope_planning.models.trajectories import load_trajectories
+    from rope_planning.learning.dynamics_evaluation import evaluate_dynamics
+    from rope_planning.learning.trajectories import load_trajectories
 
     torch.set_num_threads(args.threads)
     device = resolve_device(args.device)
@@ -114,9 +114,9 @@ def run_classifier(args: argparse.Namespace) -> int:
     import torch  # lazy: --help and the other commands start without torch
 
     from rope_planning.models.classifier import load_classifier
-    from rope_planning.models.classifier_evaluation import evaluate_classifier
+    from rope_planning.learning.classifier_evaluation import evaluate_classifier
     from rope_planning.models.dynamics import load_dynamics
-    from rope_planning.models.trajectories import load_trajectories
+    from rope_planning.learning.trajectories import load_trajectories
 
     torch.set_num_threads(args.threads)
     device = resolve_device(args.device)
@@ -135,8 +135,8 @@ def run_recovery(args: argparse.Namespace) -> int:
     from rope_planning.models.classifier import load_classifier
     from rope_planning.models.dynamics import load_dynamics
     from rope_planning.models.recovery import load_recovery
-    from rope_planning.models.recovery_training import evaluate_recovery
-    from rope_planning.models.trajectories import load_trajectories
+    from rope_planning.learning.recovery_training import evaluate_recovery
+    from rope_planning.learning.trajectories import load_trajectories
 
     torch.set_num_threads(args.threads)
     device = resolve_device(args.device)

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from rope_planning.cli.arg_types import output_dir, positive_int
-from rope_planning.models.run_paths import claim_run_dir, resolve_run, run_identity
+from rope_planning.learning.run_paths import claim_run_dir, resolve_run, run_identity
 from rope_planning.models.checkpoint_files import CHECKPOINT_NAME
 from rope_planning.errors import RopePlanningError
 from rope_planning.models.config import config_to_dict, load_config, preset_names
@@ -82,8 +82,8 @@ def _claim(args: argparse.Namespace, kind: str, data, config, **dependencies) ->
 def run_dynamics(args: argparse.Namespace) -> int:
     import torch  # lazy: --help and the other commands start without torch
 
-    from rope_planning.models.dynamics_training import train_dynamics
-    from rope_planning.models.trajectories import load_trajectories
+    from rope_planning.learning.dynamics_training import train_dynamics
+    from rope_planning.learning.trajectories import load_trajectories
 
     torch.set_num_threads(args.threads)
     device = resolve_device(args.device)
@@ -100,9 +100,9 @@ def run_dynamics(args: argparse.Namespace) -> int:
 def run_classifier(args: argparse.Namespace) -> int:
     import torch  # lazy: --help and the other commands start without torch
 
-    from rope_planning.models.classifier_training import train_classifier
+    from rope_planning.learning.classifier_training import train_classifier
     from rope_planning.models.dynamics import load_dynamics
-    from rope_planning.models.trajectories import load_trajectories
+    from rope_planning.learning.trajectories import load_trajectories
 
     torch.set_num_threads(args.threads)
     device = resolve_device(args.device)
@@ -125,8 +125,8 @@ def run_recovery(args: argparse.Namespace) -> int:
 
     from rope_planning.models.classifier import load_classifier
     from rope_planning.models.dynamics import load_dynamics
-    from rope_planning.models.recovery_training import train_recovery
-    from rope_planning.models.trajectories import load_trajectories
+    from rope_planning.learning.recovery_training import train_recovery
+    from rope_planning.learning.trajectories import load_trajectories
 
     torch.set_num_threads(args.threads)
     device = resolve_device(args.device)

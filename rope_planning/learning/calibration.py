@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from scipy.optimize import minimize
 
-from rope_planning.models.metrics import expected_calibration_error
+from rope_planning.learning.metrics import expected_calibration_error
 
 BINS = 10
 

@@ -17,10 +17,10 @@ import torch
 
 from rope_planning.models.config import DynamicsConfig, config_to_dict
 from rope_planning.models.dynamics import DynamicsNet, Frame, IdentityFrame, LearnedDynamics, rollout
-from rope_planning.models.dynamics_evaluation import predict_chunked, transitions
+from rope_planning.learning.dynamics_evaluation import predict_chunked, transitions
 from rope_planning.models.features import per_sample_obstacles, points, sdf_features
-from rope_planning.models.training import FitResult, fit, prepare_run_dir
-from rope_planning.models.trajectories import TrajectorySet, split_indices, window_scene_index, windows
+from rope_planning.learning.training import FitResult, fit, prepare_run_dir
+from rope_planning.learning.trajectories import TrajectorySet, split_indices, window_scene_index, windows
 
 
 log = logging.getLogger(__name__)

@@ -8,8 +8,8 @@ import numpy as np
 
 from rope_planning.models.dynamics import LearnedDynamics
 from rope_planning.models.features import points
-from rope_planning.models.metrics import auroc, gaussian_nll, sigma_coverage
-from rope_planning.models.trajectories import TrajectorySet
+from rope_planning.learning.metrics import auroc, gaussian_nll, sigma_coverage
+from rope_planning.learning.trajectories import TrajectorySet
 
 CHUNK = 2048
 

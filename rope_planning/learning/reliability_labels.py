@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from rope_planning.models.trajectories import TrajectorySet
+from rope_planning.learning.trajectories import TrajectorySet
 
 CHUNK = 2048
 

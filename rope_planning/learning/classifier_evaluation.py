@@ -20,16 +20,16 @@ from scipy.spatial import cKDTree
 from scipy.special import expit
 
 from rope_planning.geometry.sdf import scene_sdf
-from rope_planning.models.bootstrap import TrajectoryBootstrap, interval
-from rope_planning.models.calibration import reliability_bins, uncalibrated_logits
+from rope_planning.learning.bootstrap import TrajectoryBootstrap, interval
+from rope_planning.learning.calibration import reliability_bins, uncalibrated_logits
 from rope_planning.models.classifier import LearnedClassifier
-from rope_planning.models.classifier_training import encode
-from rope_planning.models.dynamics_evaluation import held_out, transitions
+from rope_planning.learning.classifier_training import encode
+from rope_planning.learning.dynamics_evaluation import held_out, transitions
 from rope_planning.models.fast_classifier import fast_classifier
 from rope_planning.models.features import points, to_local
-from rope_planning.models.metrics import auroc, binary_metrics, classification_report
-from rope_planning.models.reliability_labels import LabeledTransitions, label_transitions
-from rope_planning.models.trajectories import TrajectorySet
+from rope_planning.learning.metrics import auroc, binary_metrics, classification_report
+from rope_planning.learning.reliability_labels import LabeledTransitions, label_transitions
+from rope_planning.learning.trajectories import TrajectorySet
 
 KDTREE_SAMPLES = 20000
 

@@ -13,12 +13,13 @@ from tqdm import tqdm
 
 from rope_planning.errors import RopePlanningError
 from rope_planning.models.config import RecoveryConfig, config_to_dict
-from rope_planning.models.dynamics_evaluation import held_out
-from rope_planning.models.metrics import auroc
-from rope_planning.models.recovery import LearnedRecovery, WorldCache, true_recovery_probability
-from rope_planning.models.recovery_evaluation import CHOOSERS, timed_escape_figures
-from rope_planning.models.training import FitResult, fit, prepare_run_dir
-from rope_planning.models.trajectories import TrajectorySet, split_indices
+from rope_planning.learning.dynamics_evaluation import held_out
+from rope_planning.learning.metrics import auroc
+from rope_planning.learning.recovery_labels import WorldCache, true_recovery_probability
+from rope_planning.models.recovery import LearnedRecovery
+from rope_planning.learning.recovery_evaluation import CHOOSERS, timed_escape_figures
+from rope_planning.learning.training import FitResult, fit, prepare_run_dir
+from rope_planning.learning.trajectories import TrajectorySet, split_indices
 from rope_planning.sim import RopeEnv
 from rope_planning.tasks.feasibility import sample_valid_actions
 

@@ -9,12 +9,12 @@ import numpy as np
 import torch
 
 from rope_planning.errors import RopePlanningError
-from rope_planning.models.calibration import calibrate
+from rope_planning.learning.calibration import calibrate
 from rope_planning.models.classifier import LearnedClassifier
 from rope_planning.models.config import DEFAULT_THRESHOLDS, ClassifierConfig, config_to_dict
-from rope_planning.models.reliability_labels import LabeledTransitions, balance, label_transitions
-from rope_planning.models.training import FitResult, fit, prepare_run_dir
-from rope_planning.models.trajectories import TrajectorySet, split_indices
+from rope_planning.learning.reliability_labels import LabeledTransitions, balance, label_transitions
+from rope_planning.learning.training import FitResult, fit, prepare_run_dir
+from rope_planning.learning.trajectories import TrajectorySet, split_indices
 
 FEATURE_CHUNK = 4096
 

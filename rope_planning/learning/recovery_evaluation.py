@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from rope_planning.models.paired_tests import bootstrap_rate_ci, bootstrap_ratio_ci, discordant, mcnemar_exact
-from rope_planning.models.recovery import WorldCache, true_recovery_probability
+from rope_planning.learning.paired_tests import bootstrap_rate_ci, bootstrap_ratio_ci, discordant, mcnemar_exact
+from rope_planning.learning.recovery_labels import WorldCache, true_recovery_probability
 from rope_planning.scenes import Scene
 from rope_planning.sim import RopeEnv
 from rope_planning.tasks import Task
