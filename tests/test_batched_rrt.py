@@ -15,7 +15,7 @@ from rope_planning.planning.batched_validity import check_many
 from rope_planning.planning.clearance_map import ClearanceMap
 from rope_planning.planning.kinematic_models import ConstantClassifier, FollowTheLeaderDynamics, kinematic_models
 from rope_planning.planning.methods import MethodContext
-from rope_planning.planning.plan_result import rollout
+from rope_planning.planning.plan_result import rollout_plan
 from rope_planning.planning.transition_gates import AcceptAll, ClassifierGate
 from rope_planning.planning.tree_neighbours import TreeNeighbours
 from rope_planning.scenes import generate_scene
@@ -60,7 +60,7 @@ def test_batched_rrt_reaches_goal_with_valid_moves(name, batch, fraction):
     assert len(result.actions) >= 1 and result.tree_size > len(result.actions)
     fixed_rounds = math.ceil(result.stats["extensions"] / batch)
     assert result.stats["rounds"] == fixed_rounds if fraction == 0 else result.stats["rounds"] > fixed_rounds
-    np.testing.assert_allclose(result.planned_states, rollout(planner.dynamics, scene.start, result.actions),
+    np.testing.assert_allclose(result.planned_states, rollout_plan(planner.dynamics, scene.start, result.actions),
                                atol=1e-9)
     np.testing.assert_allclose(task.clip_action(result.actions), result.actions, atol=1e-12)  # admissible
     world = scene.collision_world()

@@ -10,7 +10,7 @@ import pytest
 from rope_planning.planning import PlannerConfig, TrialRecord, method_names
 from rope_planning.planning.kinematic_models import kinematic_models
 from rope_planning.planning.methods import MethodContext, make_method
-from rope_planning.planning.plan_result import PLAN_STATUSES, rollout
+from rope_planning.planning.plan_result import PLAN_STATUSES, rollout_plan
 from rope_planning.planning.trial import STOP_REASONS, run_trial
 from rope_planning.scenes import generate_scene
 from rope_planning.tasks import make_task
@@ -45,7 +45,7 @@ def test_method_builds_and_plans_a_toy_problem(problem, name):
     assert np.all(np.linalg.norm(result.actions, axis=1) <= task.options.max_step + 1e-9)
     if k and name != "mppi":  # the tree's states are the planned dynamics' rollout of its actions
         dynamics = getattr(models, method.dynamics)
-        np.testing.assert_allclose(rollout(dynamics, scene.start, result.actions, scene.obstacles),
+        np.testing.assert_allclose(rollout_plan(dynamics, scene.start, result.actions, scene.obstacles),
                                    result.planned_states, atol=1e-6)
     assert 0 <= result.stats["extensions"] <= 500
 

@@ -9,7 +9,7 @@ from rope_planning.geometry import Obstacle
 from rope_planning.models import CheckpointError, load_dynamics
 from rope_planning.models.checkpoint import save_checkpoint
 from rope_planning.models.config import ConfigError, config_to_dict, load_config
-from rope_planning.models.dynamics import DynamicsNet, LearnedDynamics, rollout
+from rope_planning.models.dynamics import DynamicsNet, LearnedDynamics, rollout_net
 from rope_planning.learning.dynamics_evaluation import evaluate_dynamics
 from rope_planning.learning.dynamics_training import (calibrate_variance, fit_normalizers, make_windows, rollout_loss,
                                                    train_dynamics)
@@ -140,7 +140,7 @@ def test_fast_inference_equals_training_rollout_and_follows_weight_changes(ensem
     s, a = free.states[:, 0], free.actions[:, 0]
     fast, _ = ensemble.samples(s, a)
     with torch.no_grad():
-        slow, _ = rollout(ensemble.net, ensemble.frame, torch.from_numpy(s), torch.from_numpy(a)[:, None])
+        slow, _ = rollout_net(ensemble.net, ensemble.frame, torch.from_numpy(s), torch.from_numpy(a)[:, None])
     np.testing.assert_allclose(fast, slow[:, :, 0].numpy(), atol=1e-5)
     with torch.no_grad():
         ensemble.net.mlp.biases[-1].add_(0.5)  # in-place change: the folded weights must be rebuilt

@@ -12,7 +12,7 @@ from rope_planning.planning import ompl_planner as ompl_module
 from rope_planning.planning.clearance_map import ClearanceMap
 from rope_planning.planning.kinematic_models import ConstantClassifier, FollowTheLeaderDynamics
 from rope_planning.planning.ompl_planner import OmplPlanner
-from rope_planning.planning.plan_result import rollout
+from rope_planning.planning.plan_result import rollout_plan
 from rope_planning.planning.transition_gates import AcceptAll, ClassifierGate, CollisionGate, EnsembleGate
 from rope_planning.scenes import generate_scene
 from rope_planning.tasks import make_task
@@ -53,7 +53,7 @@ def test_planner_reaches_goal_in_prediction(dragging, planner):
     assert result.predicted_distance <= task.goal_tolerance
     assert len(result.actions) >= 1 and result.tree_size > len(result.actions)
     # the plan's predicted states are what the dynamics give for its actions, from the start
-    np.testing.assert_allclose(result.planned_states, rollout(ompl.dynamics, scene.start, result.actions), atol=1e-9)
+    np.testing.assert_allclose(result.planned_states, rollout_plan(ompl.dynamics, scene.start, result.actions), atol=1e-9)
     norms = np.linalg.norm(result.actions, axis=1)
     assert np.all(norms <= task.options.max_step + 1e-9)
     assert result.tree_edges is not None and result.tree_edges.shape[1:] == (2, 3)

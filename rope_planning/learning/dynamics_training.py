@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from rope_planning.models.config import DynamicsConfig, config_to_dict
-from rope_planning.models.dynamics import DynamicsNet, Frame, IdentityFrame, LearnedDynamics, rollout
+from rope_planning.models.dynamics import DynamicsNet, Frame, IdentityFrame, LearnedDynamics, rollout_net
 from rope_planning.learning.dynamics_evaluation import predict_chunked, transitions
 from rope_planning.models.features import per_sample_obstacles, points, sdf_features
 from rope_planning.learning.training import FitResult, fit, prepare_run_dir
@@ -49,7 +49,7 @@ def rollout_loss(net: DynamicsNet, frame: Frame, data: WindowData, idx: np.ndarr
     `nll_detach_mean` the NLL sees the errors as constants (it trains the log-variance head only).
     Each ensemble member rolls out on its own (on its mean); MC dropout trains one sample per window."""
     cfg = net.config
-    pred, log_vars = rollout(net, frame, data.starts[idx], data.actions[idx], env_fn, cfg.members)
+    pred, log_vars = rollout_net(net, frame, data.starts[idx], data.actions[idx], env_fn, cfg.members)
     err = (pred - data.targets[idx].unsqueeze(0)) / net.out_norm.std
     if cfg.variant not in ("gaussian", "pe"):
         return (err ** 2).mean()

@@ -149,7 +149,7 @@ class DynamicsNet(nn.Module):
         return 1
 
 
-def rollout(net: DynamicsNet, frame: Frame, start: torch.Tensor, actions: torch.Tensor,
+def rollout_net(net: DynamicsNet, frame: Frame, start: torch.Tensor, actions: torch.Tensor,
             env_fn: Any = None, samples: int | None = None) -> tuple[torch.Tensor, list[torch.Tensor | None]]:
     """Predict H steps from global start [B, D] under actions [B, H, A] with K = `samples`
     parallel predictions (default `net.samples`: ensemble members or MC-dropout samples).
@@ -193,7 +193,7 @@ class LearnedDynamics(CheckpointedModel):
         return self.task.name
 
     def env_fn(self, obstacles: Any) -> Any:
-        """Environment feature function for `rollout`, or None when the model ignores obstacles.
+        """Environment feature function for `rollout_net`, or None when the model ignores obstacles.
         `obstacles`: one scene's list, or one list per sample (see features.per_sample_obstacles)."""
         if not self.config.env_features:
             return None
@@ -230,7 +230,7 @@ class LearnedDynamics(CheckpointedModel):
         try:
             env_fn = self.env_fn(obstacles if obstacles is not None else [])
             dev = self.device
-            pred, log_vars = rollout(self.net, self.frame, torch.from_numpy(states).to(dev),
+            pred, log_vars = rollout_net(self.net, self.frame, torch.from_numpy(states).to(dev),
                                      torch.from_numpy(actions).to(dev)[:, None], env_fn)
         finally:
             self.net.mlp.mc_dropout = False

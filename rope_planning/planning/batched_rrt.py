@@ -157,7 +157,7 @@ class BatchedRrtPlanner:
                 path.append(actions[v])
                 v = parents[v]
         plan_actions = np.asarray(path[::-1], dtype=float).reshape(-1, task.action_dim)
-        planned = self.extender.rollout(start, plan_actions)
+        planned = self.extender.rollout_tree(start, plan_actions)
         points = task.goal_point(tree.points[: tree.n] / self.scale)
         edges = sample_tree_edges(points, [(p, c) for c, p in enumerate(parents) if p >= 0],
                                   self.config.tree_edges_kept, self.rng)

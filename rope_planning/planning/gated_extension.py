@@ -93,7 +93,7 @@ class GatedExtender:
         predicted[:, : 3 * self.task.n_grippers] = targets.reshape(len(targets), -1)
         return predicted
 
-    def rollout(self, start: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    def rollout_tree(self, start: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Predicted states [K + 1, S] of clipped actions [K, A] from `start` [S], as the tree predicts them."""
         states = [np.asarray(start, dtype=float)]
         for a in actions:

@@ -18,7 +18,7 @@ from rope_planning.geometry.collision import CollisionWorld
 from rope_planning.models.interfaces import DynamicsModel
 from rope_planning.planning.config import PlannerConfig, ensemble_threshold
 from rope_planning.planning.plan_result import PlanResult
-from rope_planning.planning.recovery_policy import LearnedRecovery, RandomRecovery, RecoveryPolicy
+from rope_planning.planning.recovery_policy import LearnedRecoveryPolicy, RandomRecovery, RecoveryPolicy
 from rope_planning.planning.transition_gates import (AcceptAll, ClassifierGate, CollisionGate, EnsembleGate,
                                                      TransitionGate)
 from rope_planning.scenes.scene import Scene
@@ -67,7 +67,7 @@ def _collision_gate(ctx: MethodContext) -> TransitionGate:
 
 
 def _learned_recovery(ctx: MethodContext) -> RecoveryPolicy:
-    return LearnedRecovery(ctx.task, ctx.models.recovery, ctx.world, ctx.config.recovery_samples,
+    return LearnedRecoveryPolicy(ctx.task, ctx.models.recovery, ctx.world, ctx.config.recovery_samples,
                            ctx.config.recovery_noise)
 
 

@@ -22,7 +22,7 @@ from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.geometry.sdf import scene_sdf
 from rope_planning.models.interfaces import DynamicsModel
 from rope_planning.planning.config import PlannerConfig
-from rope_planning.planning.plan_result import PlanResult, rollout
+from rope_planning.planning.plan_result import PlanResult, rollout_plan
 from rope_planning.tasks.feasibility import action_valid
 from rope_planning.tasks.base import Task
 
@@ -109,9 +109,9 @@ class MppiPlanner:
             sequence = self.task.clip_action(mppi.U.numpy().copy())
         action = self._valid_action(start, sequence[0])
         self.nominal = torch.cat([mppi.U[1:], torch.zeros(1, self.task.action_dim, dtype=torch.float64)])
-        full = rollout(self.dynamics, start, sequence, self.obstacles)
+        full = rollout_plan(self.dynamics, start, sequence, self.obstacles)
         reached = bool(np.any(self.task.goal_distance(full, self.goal) <= self.task.goal_tolerance))
-        planned = rollout(self.dynamics, start, action[None], self.obstacles)
+        planned = rollout_plan(self.dynamics, start, action[None], self.obstacles)
         return PlanResult(status="exact" if reached else "approximate", actions=action[None], planned_states=planned,
                           predicted_distance=float(self.task.goal_distance(full[-1], self.goal)),
                           planning_time=clock() - t0, tree_size=passes * c.mppi_samples,

@@ -226,7 +226,7 @@ class OmplPlanner:
         data = ob.PlannerData(si)
         planner.getPlannerData(data)
         edges = self._tree_edges(data)
-        planned = extender.rollout(start, actions)
+        planned = extender.rollout_tree(start, actions)
         return PlanResult(status=status, actions=actions, planned_states=planned,
                           predicted_distance=float(self.task.goal_distance(planned[-1], self.goal)),
                           planning_time=clock() - t0, tree_size=int(data.numVertices()),

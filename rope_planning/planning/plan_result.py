@@ -31,7 +31,7 @@ class PlanResult:
             raise ValueError(f"unknown plan status {self.status!r}")
 
 
-def rollout(dynamics: DynamicsModel, start: np.ndarray, actions: np.ndarray,
+def rollout_plan(dynamics: DynamicsModel, start: np.ndarray, actions: np.ndarray,
             obstacles: list[Obstacle] | None = None) -> np.ndarray:
     """Predicted states [K + 1, S] of actions [K, A] from `start` [S]."""
     states = [np.asarray(start, dtype=float)]

@@ -20,7 +20,7 @@ class RecoveryPolicy(Protocol):
         ...
 
 
-class LearnedRecovery:
+class LearnedRecoveryPolicy:
     """Sample valid actions, take the one with the highest predicted recovery probability plus a
     little noise (reference: 32 samples)."""
 
