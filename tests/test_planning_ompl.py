@@ -53,7 +53,8 @@ def test_planner_reaches_goal_in_prediction(dragging, planner):
     assert result.predicted_distance <= task.goal_tolerance
     assert len(result.actions) >= 1 and result.tree_size > len(result.actions)
     # the plan's predicted states are what the dynamics give for its actions, from the start
-    np.testing.assert_allclose(result.planned_states, rollout_plan(ompl.dynamics, scene.start, result.actions), atol=1e-9)
+    np.testing.assert_allclose(result.planned_states, rollout_plan(ompl.dynamics, scene.start, result.actions),
+                               atol=1e-9)
     norms = np.linalg.norm(result.actions, axis=1)
     assert np.all(norms <= task.options.max_step + 1e-9)
     assert result.tree_edges is not None and result.tree_edges.shape[1:] == (2, 3)
