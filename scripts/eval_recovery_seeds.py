@@ -32,7 +32,7 @@ from rope_planning.learning.paired_tests import bootstrap_rate_ci, sign_flip_tes
 from rope_planning.models.recovery import load_recovery
 from rope_planning.learning.recovery_evaluation import escape_figures, escape_outcomes
 from rope_planning.learning.recovery_training import held_out_stuck_states
-from rope_planning.learning.trajectories import load_trajectories
+from rope_planning.data.dataset import load_dataset
 
 N_PERM = 100000  # sign flips of the pooled test
 
@@ -122,7 +122,7 @@ def main() -> int:
     runs = {k: train(args, k) for k in args.seeds}
 
     started = time.perf_counter()
-    data = load_trajectories(args.heldout)
+    data = load_dataset(args.heldout)
     dynamics = load_dynamics(args.dynamics, data.task)
     classifier = load_classifier(args.classifier, data.task, dynamics)
     models = {k: load_recovery(r, data.task, dynamics, classifier) for k, r in runs.items()}

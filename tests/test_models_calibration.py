@@ -5,10 +5,10 @@ import pytest
 import torch
 
 from rope_planning.learning.calibration import calibrate, fit_platt, fold_platt, reliability_bins, uncalibrated_logits
+from rope_planning.learning.metrics import expected_calibration_error
 from rope_planning.models.classifier import LearnedClassifier
 from rope_planning.models.config import ClassifierConfig
 from rope_planning.models.fast_classifier import fast_classifier
-from rope_planning.learning.metrics import expected_calibration_error
 from rope_planning.scenes import generate_scene
 from rope_planning.tasks import make_task
 

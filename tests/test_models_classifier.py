@@ -7,17 +7,16 @@ import torch
 from rope_planning.errors import RopePlanningError
 
 from rope_planning.geometry import Obstacle, scene_sdf
-from rope_planning.models.classifier import load_classifier
 from rope_planning.learning.classifier_evaluation import evaluate_classifier
 from rope_planning.learning.classifier_training import train_classifier
+from rope_planning.learning.recovery_labels import true_recovery_probability
+from rope_planning.learning.recovery_training import evaluate_recovery, train_recovery
+from rope_planning.learning.reliability_labels import balance, label_transitions, rope_error
+from rope_planning.models.classifier import load_classifier
 from rope_planning.models.config import load_config
 from rope_planning.models.fast_classifier import fast_classifier
 from rope_planning.models.features import occupancy_features, primitive_arrays, sdf_features
 from rope_planning.models.interfaces import ReliabilityClassifier, RecoveryModel
-from rope_planning.learning.recovery_labels import true_recovery_probability
-from rope_planning.learning.recovery_training import evaluate_recovery, train_recovery
-from rope_planning.learning.reliability_labels import balance, label_transitions, rope_error
-from rope_planning.learning.trajectories import simulate_trajectories
 from rope_planning.scenes import generate_scene
 from rope_planning.tasks import make_task
 
@@ -47,9 +46,9 @@ class GripperSide:
 
 
 @pytest.fixture(scope="module")
-def cluttered():
+def cluttered(collected):
     torch.set_num_threads(1)
-    return simulate_trajectories(make_task("dragging"), "cluttered", 10, 5, seed=5)
+    return collected("dragging", "cluttered", 10, 5, seed=5)
 
 
 @pytest.fixture(scope="module")
@@ -156,9 +155,8 @@ def test_recovery_probability_of_planted_classifiers(cluttered):
     np.testing.assert_array_equal(p, (s[:, 0] > 0).astype(float))  # zero motion: accepted iff x > 0 already
 
 
-def test_recovery_trains_and_evaluates(tmp_path):
-    task = make_task("dragging")
-    data = simulate_trajectories(task, "free", 8, 4, seed=6)  # grippers near x = 0: stuck on one side
+def test_recovery_trains_and_evaluates(tmp_path, collected):
+    data = collected("dragging", "free", 8, 4, seed=6)  # grippers near x = 0: stuck on one side
     model, result, stats = train_recovery(ZeroMotion(), GripperSide(), data,
                                           load_config("recovery", overrides=TINY + ["n_samples=8", "extra_actions=0"]),
                                           tmp_path / "rec",

@@ -1,36 +1,38 @@
 """Dynamics models on a tiny simulated dragging dataset: variants, frames, batching, evaluation,
 the probabilistic ensemble's soft bounds, calibration and checkpoint."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
 
+from rope_planning.errors import RopePlanningError
 from rope_planning.geometry import Obstacle
+from rope_planning.learning.dynamics_evaluation import evaluate_dynamics
 from rope_planning.models import CheckpointError, load_dynamics
 from rope_planning.models.checkpoint import save_checkpoint
 from rope_planning.models.config import ConfigError, config_to_dict, load_config
 from rope_planning.models.dynamics import DynamicsNet, LearnedDynamics, rollout_net
-from rope_planning.learning.dynamics_evaluation import evaluate_dynamics
 from rope_planning.learning.dynamics_training import (calibrate_variance, fit_normalizers, make_windows, rollout_loss,
                                                    train_dynamics)
 from rope_planning.learning.metrics import gaussian_nll
 from rope_planning.models.interfaces import DynamicsModel
 from rope_planning.models.networks import EnsembleMLP
-from rope_planning.learning.trajectories import simulate_trajectories
 from rope_planning.tasks import make_task
 
 TINY = ["hidden=[32,32]", "train.max_epochs=3", "train.batch_size=16"]
 
 
 @pytest.fixture(scope="module")
-def free():
+def free(collected):
     torch.set_num_threads(1)
-    return simulate_trajectories(make_task("dragging"), "free", 12, 5, seed=3)
+    return collected("dragging", "free", 12, 5, seed=3)
 
 
 @pytest.fixture(scope="module")
-def cluttered():
-    return simulate_trajectories(make_task("dragging"), "cluttered", 6, 5, seed=4)
+def cluttered(collected):
+    return collected("dragging", "cluttered", 6, 5, seed=4)
 
 
 @pytest.fixture(scope="module")
@@ -40,10 +42,14 @@ def ensemble(free):
     return model
 
 
-def test_simulated_dataset_is_seeded(free):
-    again = simulate_trajectories(make_task("dragging"), "free", 12, 5, seed=3)
-    assert np.array_equal(free.states, again.states) and free.dataset_id == again.dataset_id
-    assert free.states.shape == (12, 6, 33) and free.actions.shape == (12, 5, 2)
+def test_the_collected_dataset_is_what_the_models_train_on(free, cluttered):
+    assert free.states.shape == (12, 6, 33) and free.actions.shape == (12, 5, 2) and free.steps == 5
+    assert not free.constrained and cluttered.constrained
+    part = free.subset(np.array([3, 0]))
+    assert np.array_equal(part.states, free.states[[3, 0]]) and part.scene_json[1] == free.scene_json[0]
+    assert part.dataset_id == free.dataset_id and len(part) == 2
+    with pytest.raises(RopePlanningError, match="actions have shape"):
+        dataclasses.replace(free, actions=free.actions[:, :4])
 
 
 def test_ensemble_predicts_shapes_and_disagreement(ensemble, free):

@@ -3,8 +3,8 @@
 import numpy as np
 import torch
 
-from rope_planning.models.config import load_config
 from rope_planning.learning.dynamics_training import fit_vector_dynamics
+from rope_planning.models.config import load_config
 
 B = np.array([[-0.2, 0.1], [0.15, 0.15]])
 

@@ -8,8 +8,6 @@ from rope_planning.errors import RopePlanningError
 from rope_planning.learning.paired_tests import (bootstrap_rate_ci, bootstrap_ratio_ci, discordant, mcnemar_exact,
                                                sign_flip_test)
 from rope_planning.learning.recovery_evaluation import escape_figures, escape_outcomes
-from rope_planning.learning.trajectories import simulate_trajectories
-from rope_planning.tasks import make_task
 
 
 def test_mcnemar_exact_matches_the_binomial_tail_by_hand():
@@ -88,10 +86,10 @@ class PushRight:
         return np.asarray(actions)[:, 0]
 
 
-def test_escape_outcomes_with_planted_models():
+def test_escape_outcomes_with_planted_models(collected):
     torch.set_num_threads(1)
-    task = make_task("dragging")
-    data = simulate_trajectories(task, "free", 1, 1, seed=6)
+    data = collected("dragging", "free", 1, 1, seed=6)
+    task = data.task
     s0, step = data.states[0, 0], task.options.max_step
     clf = GripperRight(float(s0[0]) + 0.25 * step)  # zero motion: stuck at s0; escape: move right
     states, scenes = np.repeat(s0[None], 20, 0), [data.scenes[0]] * 20

@@ -7,9 +7,9 @@ import torch
 import yaml
 
 from rope_planning.errors import RopePlanningError
+from rope_planning.learning.run_paths import dependency, recorded_checksum
 from rope_planning.models.config import load_config
 from rope_planning.models.dynamics import LearnedDynamics
-from rope_planning.learning.run_paths import dependency, recorded_checksum
 from rope_planning.tasks import make_task
 
 

@@ -100,13 +100,13 @@ def run_dynamics(args: argparse.Namespace) -> int:
 
     from rope_planning.models.dynamics import load_dynamics
     from rope_planning.learning.dynamics_evaluation import evaluate_dynamics
-    from rope_planning.learning.trajectories import load_trajectories
+    from rope_planning.data.dataset import load_dataset
 
     torch.set_num_threads(args.threads)
     device = resolve_device(args.device)
-    data = load_trajectories(args.data)
+    data = load_dataset(args.data)
     model = load_dynamics(args.run, data.task).to(device)
-    constrained = load_trajectories(args.constrained) if args.constrained else None
+    constrained = load_dataset(args.constrained) if args.constrained else None
     return _report(evaluate_dynamics(model, data, constrained, args.horizon), args.json)
 
 
@@ -116,15 +116,15 @@ def run_classifier(args: argparse.Namespace) -> int:
     from rope_planning.models.classifier import load_classifier
     from rope_planning.learning.classifier_evaluation import evaluate_classifier
     from rope_planning.models.dynamics import load_dynamics
-    from rope_planning.learning.trajectories import load_trajectories
+    from rope_planning.data.dataset import load_dataset
 
     torch.set_num_threads(args.threads)
     device = resolve_device(args.device)
-    data = load_trajectories(args.data)
+    data = load_dataset(args.data)
     dynamics = load_dynamics(dependency(args.run, "dynamics", args.dynamics), data.task).to(device)
     clf = load_classifier(args.run, data.task, dynamics).to(device)
     free_path = args.free_data or run_info(dependency(args.run, "dynamics", args.dynamics)).get("data")
-    free = load_trajectories(free_path) if free_path and Path(free_path).exists() else None
+    free = load_dataset(free_path) if free_path and Path(free_path).exists() else None
     return _report(evaluate_classifier(clf, dynamics, data, free, args.bootstrap,
                                        args.label_horizon, args.start_threshold), args.json)
 
@@ -136,11 +136,11 @@ def run_recovery(args: argparse.Namespace) -> int:
     from rope_planning.models.dynamics import load_dynamics
     from rope_planning.models.recovery import load_recovery
     from rope_planning.learning.recovery_training import evaluate_recovery
-    from rope_planning.learning.trajectories import load_trajectories
+    from rope_planning.data.dataset import load_dataset
 
     torch.set_num_threads(args.threads)
     device = resolve_device(args.device)
-    data = load_trajectories(args.data)
+    data = load_dataset(args.data)
     dynamics = load_dynamics(dependency(args.run, "dynamics", args.dynamics), data.task).to(device)
     clf = load_classifier(dependency(args.run, "classifier", args.classifier), data.task, dynamics).to(device)
     model = load_recovery(args.run, data.task).to(device)

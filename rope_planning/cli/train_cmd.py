@@ -83,13 +83,13 @@ def run_dynamics(args: argparse.Namespace) -> int:
     import torch  # lazy: --help and the other commands start without torch
 
     from rope_planning.learning.dynamics_training import train_dynamics
-    from rope_planning.learning.trajectories import load_trajectories
+    from rope_planning.data.dataset import load_dataset
 
     torch.set_num_threads(args.threads)
     device = resolve_device(args.device)
     started = time.perf_counter()
     config = _load_config("dynamics", args)
-    data = load_trajectories(args.data)
+    data = load_dataset(args.data)
     if _claim(args, "dynamics", data, config):
         return 0
     _, result = train_dynamics(data, config, args.out, progress=not args.quiet,
@@ -102,13 +102,13 @@ def run_classifier(args: argparse.Namespace) -> int:
 
     from rope_planning.learning.classifier_training import train_classifier
     from rope_planning.models.dynamics import load_dynamics
-    from rope_planning.learning.trajectories import load_trajectories
+    from rope_planning.data.dataset import load_dataset
 
     torch.set_num_threads(args.threads)
     device = resolve_device(args.device)
     started = time.perf_counter()
     config = _load_config("classifier", args)
-    data = load_trajectories(args.data)
+    data = load_dataset(args.data)
     dynamics = load_dynamics(args.dynamics, data.task).to(device)
     if _claim(args, "classifier", data, config, dynamics=dynamics.checksum):
         return 0
@@ -126,13 +126,13 @@ def run_recovery(args: argparse.Namespace) -> int:
     from rope_planning.models.classifier import load_classifier
     from rope_planning.models.dynamics import load_dynamics
     from rope_planning.learning.recovery_training import train_recovery
-    from rope_planning.learning.trajectories import load_trajectories
+    from rope_planning.data.dataset import load_dataset
 
     torch.set_num_threads(args.threads)
     device = resolve_device(args.device)
     started = time.perf_counter()
     config = _load_config("recovery", args)
-    data = load_trajectories(args.data)
+    data = load_dataset(args.data)
     dynamics = load_dynamics(args.dynamics, data.task).to(device)
     classifier = load_classifier(args.classifier, data.task, dynamics).to(device)
     if _claim(args, "recovery", data, config, dynamics=dynamics.checksum, classifier=classifier.checksum):

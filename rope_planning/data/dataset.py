@@ -85,7 +85,8 @@ def manifest_task(directory: Path, manifest: dict[str, Any]) -> Task:
 
 @dataclass
 class Dataset:
-    """A loaded dataset. Arrays are ordered by trajectory index."""
+    """A loaded dataset, what the models train and are evaluated on. Arrays are ordered by trajectory
+    index; `scenes[m]` is the scene of trajectory m."""
 
     directory: Path
     manifest: dict[str, Any]
@@ -94,6 +95,18 @@ class Dataset:
     actions: np.ndarray  # [M, T, A] float32 (m)
     scene_json: list[str]  # one scene JSON per trajectory
     attempts: np.ndarray  # [M]
+
+    def __post_init__(self) -> None:
+        m, t1, s = self.states.shape
+        if s != self.task.state_dim:
+            raise RopePlanningError(f"dataset states have {s} numbers, task {self.task.name!r} needs "
+                                    f"{self.task.state_dim}")
+        if self.actions.shape != (m, t1 - 1, self.task.action_dim):
+            raise RopePlanningError(f"dataset actions have shape {self.actions.shape}, expected "
+                                    f"{(m, t1 - 1, self.task.action_dim)}")
+        if len(self.scene_json) != m or len(self.attempts) != m:
+            raise RopePlanningError(f"dataset has {len(self.scene_json)} scenes and {len(self.attempts)} attempt "
+                                    f"counts for {m} trajectories")
 
     @property
     def dataset_id(self) -> str:
@@ -104,6 +117,25 @@ class Dataset:
         if not hasattr(self, "_scenes"):
             self._scenes = [Scene.from_dict(json.loads(s), validate=False) for s in self.scene_json]
         return self._scenes
+
+    @property
+    def steps(self) -> int:
+        """Actions per trajectory (T)."""
+        return self.actions.shape[1]
+
+    @property
+    def constrained(self) -> bool:
+        """True when any trajectory has obstacles."""
+        return any(s.obstacles for s in self.scenes)
+
+    def subset(self, index: np.ndarray) -> Dataset:
+        """The trajectories `index` [K] (in that order); keeps the manifest, so the `dataset_id`, of the whole."""
+        index = np.asarray(index, dtype=int)
+        part = Dataset(self.directory, self.manifest, self.task, self.states[index], self.actions[index],
+                       [self.scene_json[i] for i in index], self.attempts[index])
+        if hasattr(self, "_scenes"):
+            part._scenes = [self._scenes[i] for i in index]
+        return part
 
     def __len__(self) -> int:
         return len(self.states)

@@ -19,17 +19,17 @@ import torch
 from scipy.spatial import cKDTree
 from scipy.special import expit
 
+from rope_planning.data.dataset import Dataset
 from rope_planning.geometry.sdf import scene_sdf
 from rope_planning.learning.bootstrap import TrajectoryBootstrap, interval
 from rope_planning.learning.calibration import reliability_bins, uncalibrated_logits
-from rope_planning.models.classifier import LearnedClassifier
 from rope_planning.learning.classifier_training import encode
 from rope_planning.learning.dynamics_evaluation import held_out, transitions
-from rope_planning.models.fast_classifier import fast_classifier
-from rope_planning.models.features import points, to_local
 from rope_planning.learning.metrics import auroc, binary_metrics, classification_report
 from rope_planning.learning.reliability_labels import LabeledTransitions, label_transitions
-from rope_planning.learning.trajectories import TrajectorySet
+from rope_planning.models.classifier import LearnedClassifier
+from rope_planning.models.fast_classifier import fast_classifier
+from rope_planning.models.features import points, to_local
 
 KDTREE_SAMPLES = 20000
 
@@ -54,7 +54,7 @@ def local_inputs(task: Any, states: np.ndarray, actions: np.ndarray) -> np.ndarr
     return np.concatenate([local, actions], axis=1)
 
 
-def nearest_neighbour_scores(free: TrajectorySet, lt: LabeledTransitions, seed: int = 0) -> np.ndarray:
+def nearest_neighbour_scores(free: Dataset, lt: LabeledTransitions, seed: int = 0) -> np.ndarray:
     """Minus the distance to the nearest (state, action) of the dynamics' training data, each
     coordinate scaled by its standard deviation there (higher = more familiar)."""
     s, a, _, _ = transitions(free)
@@ -139,8 +139,8 @@ def classifier_probabilities(clf: LearnedClassifier, lt: LabeledTransitions) -> 
     return expit(logits), expit(uncalibrated_logits(clf, logits))
 
 
-def evaluate_classifier(clf: LearnedClassifier, dynamics: Any, data: TrajectorySet,
-                        free: TrajectorySet | None = None, n_resamples: int = 1000,
+def evaluate_classifier(clf: LearnedClassifier, dynamics: Any, data: Dataset,
+                        free: Dataset | None = None, n_resamples: int = 1000,
                         label_horizon: int | None = None, start_threshold: float | None = None) -> dict[str, Any]:
     """Classifier and baseline figures on the held-out constrained transitions of `data`, with
     trajectory-bootstrap intervals (`n_resamples` = 0: none); windows of `label_horizon` open-loop

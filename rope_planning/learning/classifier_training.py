@@ -8,13 +8,14 @@ from typing import Any
 import numpy as np
 import torch
 
+from rope_planning.data.dataset import Dataset
 from rope_planning.errors import RopePlanningError
 from rope_planning.learning.calibration import calibrate
-from rope_planning.models.classifier import LearnedClassifier
-from rope_planning.models.config import DEFAULT_THRESHOLDS, ClassifierConfig, config_to_dict
 from rope_planning.learning.reliability_labels import LabeledTransitions, balance, label_transitions
 from rope_planning.learning.training import FitResult, fit, prepare_run_dir
-from rope_planning.learning.trajectories import TrajectorySet, split_indices
+from rope_planning.learning.trajectories import split_indices
+from rope_planning.models.classifier import LearnedClassifier
+from rope_planning.models.config import DEFAULT_THRESHOLDS, ClassifierConfig, config_to_dict
 
 FEATURE_CHUNK = 4096
 
@@ -60,7 +61,7 @@ def bce_loss(clf: LearnedClassifier, vec: torch.Tensor, grid: torch.Tensor | Non
     return loss
 
 
-def train_classifier(dynamics: Any, data: TrajectorySet, config: ClassifierConfig, out: str | Path | None = None,
+def train_classifier(dynamics: Any, data: Dataset, config: ClassifierConfig, out: str | Path | None = None,
                      sources: dict[str, str] | None = None, progress: bool = True, device: str = "cpu"
                      ) -> tuple[LearnedClassifier, FitResult, dict[str, Any]]:
     """Label `data` with `dynamics`, balance the training split, train on torch `device`, fit Platt

@@ -6,15 +6,15 @@ from typing import Any
 
 import numpy as np
 
+from rope_planning.data.dataset import Dataset
+from rope_planning.learning.metrics import auroc, gaussian_nll, sigma_coverage
 from rope_planning.models.dynamics import LearnedDynamics
 from rope_planning.models.features import points
-from rope_planning.learning.metrics import auroc, gaussian_nll, sigma_coverage
-from rope_planning.learning.trajectories import TrajectorySet
 
 CHUNK = 2048
 
 
-def held_out(model: Any, data: TrajectorySet) -> tuple[TrajectorySet, bool]:
+def held_out(model: Any, data: Dataset) -> tuple[Dataset, bool]:
     """The trajectories of `data` the model did not train on: its validation split when `data` is
     the training dataset, else all of it. Returns (subset, whether it was the training dataset)."""
     if data.dataset_id and data.dataset_id == model.dataset_id:
@@ -24,7 +24,7 @@ def held_out(model: Any, data: TrajectorySet) -> tuple[TrajectorySet, bool]:
     return data, False
 
 
-def transitions(data: TrajectorySet) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[list[Any]]]:
+def transitions(data: Dataset) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[list[Any]]]:
     """Every one-step transition: states [M*T, S], actions [M*T, A], next [M*T, S], obstacles per sample."""
     s = data.states[:, :-1].reshape(-1, data.task.state_dim)
     a = data.actions.reshape(-1, data.task.action_dim)
@@ -47,7 +47,7 @@ def predict_chunked(model: LearnedDynamics, s: np.ndarray, a: np.ndarray, obstac
     return tuple(np.concatenate([p[k] for p in parts]) for k in range(3))  # type: ignore[return-value]
 
 
-def multistep_error(model: LearnedDynamics, data: TrajectorySet, horizon: int) -> float:
+def multistep_error(model: LearnedDynamics, data: Dataset, horizon: int) -> float:
     """Mean rope-point error (m) after `horizon` open-loop steps from every window start."""
     h = min(horizon, data.steps)
     errs = []
@@ -71,7 +71,7 @@ def uncertainty_score(model: LearnedDynamics, variance: np.ndarray, disagreement
     return None
 
 
-def evaluate_dynamics(model: LearnedDynamics, data: TrajectorySet, constrained: TrajectorySet | None = None,
+def evaluate_dynamics(model: LearnedDynamics, data: Dataset, constrained: Dataset | None = None,
                       horizon: int = 10) -> dict[str, Any]:
     """Figures on `data` (held-out part if it is the training set) and, with `constrained`, how well
     the model's uncertainty separates in-distribution transitions (label 0) from constrained ones (1)."""

@@ -1,6 +1,6 @@
 """Training of the dynamics models: multi-step rollout loss on trajectory windows, early stopping.
 
-`train_dynamics` works on rope datasets (TrajectorySet); `fit_vector_dynamics` trains the same
+`train_dynamics` works on rope datasets (Dataset); `fit_vector_dynamics` trains the same
 network on plain vector systems (the linear test system) with the identity frame.
 """
 
@@ -15,12 +15,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from rope_planning.data.dataset import Dataset
+from rope_planning.learning.dynamics_evaluation import predict_chunked, transitions
+from rope_planning.learning.training import FitResult, fit, prepare_run_dir
+from rope_planning.learning.trajectories import split_indices, window_scene_index, windows
 from rope_planning.models.config import DynamicsConfig, config_to_dict
 from rope_planning.models.dynamics import DynamicsNet, Frame, IdentityFrame, LearnedDynamics, rollout_net
-from rope_planning.learning.dynamics_evaluation import predict_chunked, transitions
 from rope_planning.models.features import per_sample_obstacles, points, sdf_features
-from rope_planning.learning.training import FitResult, fit, prepare_run_dir
-from rope_planning.learning.trajectories import TrajectorySet, split_indices, window_scene_index, windows
 
 
 log = logging.getLogger(__name__)
@@ -62,7 +63,7 @@ def rollout_loss(net: DynamicsNet, frame: Frame, data: WindowData, idx: np.ndarr
     return loss + cfg.mse_weight * (err ** 2).mean() if cfg.mse_weight else loss
 
 
-def calibrate_variance(model: LearnedDynamics, val: TrajectorySet) -> np.ndarray:
+def calibrate_variance(model: LearnedDynamics, val: Dataset) -> np.ndarray:
     """Fit a `pe` model's per-coordinate variance scale on the one-step transitions of `val` (its
     validation split): scale_c = mean(error_c^2 / variance_c), the maximum-likelihood scale.
     Stores it in `model.net.var_scale` and returns it [S]."""
@@ -86,7 +87,7 @@ def _window_env_fn(task: Any, data: WindowData, idx: np.ndarray, members: int) -
     return env_fn
 
 
-def make_windows(data: TrajectorySet, horizon: int, env: bool) -> WindowData:
+def make_windows(data: Dataset, horizon: int, env: bool) -> WindowData:
     starts, acts, targets = windows(data.states, data.actions, horizon)
     out = WindowData(torch.from_numpy(starts), torch.from_numpy(acts), torch.from_numpy(targets))
     if env:
@@ -96,7 +97,7 @@ def make_windows(data: TrajectorySet, horizon: int, env: bool) -> WindowData:
     return out
 
 
-def fit_normalizers(model: LearnedDynamics, data: TrajectorySet) -> None:
+def fit_normalizers(model: LearnedDynamics, data: Dataset) -> None:
     """Input/output statistics from every one-step transition of `data`, in the task frame."""
     s = data.states[:, :-1].reshape(-1, data.task.state_dim)
     s_next = data.states[:, 1:].reshape(-1, data.task.state_dim)
@@ -110,7 +111,7 @@ def fit_normalizers(model: LearnedDynamics, data: TrajectorySet) -> None:
     model.net.fit_normalizers(x, u, env, x_next)
 
 
-def train_dynamics(data: TrajectorySet, config: DynamicsConfig, out: str | Path | None = None,
+def train_dynamics(data: Dataset, config: DynamicsConfig, out: str | Path | None = None,
                    progress: bool = True, sources: dict[str, str] | None = None, device: str = "cpu"
                    ) -> tuple[LearnedDynamics, FitResult]:
     """Train on `data` (trajectory-level validation split) on torch `device`; with `out`, write the

@@ -11,15 +11,16 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from rope_planning.data.dataset import Dataset
 from rope_planning.errors import RopePlanningError
-from rope_planning.models.config import RecoveryConfig, config_to_dict
 from rope_planning.learning.dynamics_evaluation import held_out
 from rope_planning.learning.metrics import auroc
-from rope_planning.learning.recovery_labels import WorldCache, true_recovery_probability
-from rope_planning.models.recovery import LearnedRecovery
 from rope_planning.learning.recovery_evaluation import CHOOSERS, timed_escape_figures
+from rope_planning.learning.recovery_labels import WorldCache, true_recovery_probability
 from rope_planning.learning.training import FitResult, fit, prepare_run_dir
-from rope_planning.learning.trajectories import TrajectorySet, split_indices
+from rope_planning.learning.trajectories import split_indices
+from rope_planning.models.config import RecoveryConfig, config_to_dict
+from rope_planning.models.recovery import LearnedRecovery
 from rope_planning.sim import RopeEnv
 from rope_planning.tasks.feasibility import sample_valid_actions
 
@@ -40,7 +41,7 @@ class RecoveryExamples:
         return len(self.target)
 
 
-def recovery_examples(dynamics: Any, classifier: Any, data: TrajectorySet, n_samples: int, seed: int,
+def recovery_examples(dynamics: Any, classifier: Any, data: Dataset, n_samples: int, seed: int,
                       stuck_threshold: float = 0.0, extra_actions: int = 0, progress: bool = False
                       ) -> RecoveryExamples:
     """Label every state of `data` with its recovery probability; examples start in stuck states
@@ -63,7 +64,7 @@ def recovery_examples(dynamics: Any, classifier: Any, data: TrajectorySet, n_sam
     return ex
 
 
-def _with_simulated_actions(ex: RecoveryExamples, dynamics: Any, classifier: Any, data: TrajectorySet, k: int,
+def _with_simulated_actions(ex: RecoveryExamples, dynamics: Any, classifier: Any, data: Dataset, k: int,
                             n_samples: int, rng: np.random.Generator, worlds: WorldCache,
                             progress: bool = False) -> RecoveryExamples:
     task = data.task
@@ -99,7 +100,7 @@ def weighted_bce(model: LearnedRecovery, x: torch.Tensor, y: torch.Tensor, pos_w
     return loss
 
 
-def train_recovery(dynamics: Any, classifier: Any, data: TrajectorySet, config: RecoveryConfig,
+def train_recovery(dynamics: Any, classifier: Any, data: Dataset, config: RecoveryConfig,
                    out: str | Path | None = None, sources: dict[str, str] | None = None, progress: bool = True,
                    device: str = "cpu") -> tuple[LearnedRecovery, FitResult, dict[str, Any]]:
     """Label `data`, train on stuck-state examples of the training trajectories on torch `device`;
@@ -142,9 +143,9 @@ def train_recovery(dynamics: Any, classifier: Any, data: TrajectorySet, config: 
     return model, result, stats
 
 
-def held_out_stuck_states(model: LearnedRecovery, dynamics: Any, classifier: Any, data: TrajectorySet,
+def held_out_stuck_states(model: LearnedRecovery, dynamics: Any, classifier: Any, data: Dataset,
                           max_states: int = 100, seed: int = 0
-                          ) -> tuple[RecoveryExamples, np.ndarray, TrajectorySet, bool]:
+                          ) -> tuple[RecoveryExamples, np.ndarray, Dataset, bool]:
     """Label the trajectories of `data` the model did not train on; returns (stuck-state examples,
     indices of `max_states` of them drawn with `seed`, those trajectories, whether `data` was the
     training set). Depends on the model only through its config and validation split."""
@@ -155,9 +156,9 @@ def held_out_stuck_states(model: LearnedRecovery, dynamics: Any, classifier: Any
     return ex, order, data_eval, was_training
 
 
-def evaluate_recovery(model: LearnedRecovery, dynamics: Any, classifier: Any, data: TrajectorySet,
+def evaluate_recovery(model: LearnedRecovery, dynamics: Any, classifier: Any, data: Dataset,
                       max_states: int = 100, seed: int = 0, model_based: bool = True,
-                      stuck: tuple[RecoveryExamples, np.ndarray, TrajectorySet, bool] | None = None
+                      stuck: tuple[RecoveryExamples, np.ndarray, Dataset, bool] | None = None
                       ) -> dict[str, Any]:
     """On held-out stuck states: fraction escaped (true next state not stuck) in one simulated action
     chosen by the network (best of `n_samples` valid actions), by one random valid action and, with

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from rope_planning.learning.trajectories import TrajectorySet
+from rope_planning.data.dataset import Dataset
 
 CHUNK = 2048
 
@@ -63,7 +63,7 @@ def _predict(dynamics: Any, s: np.ndarray, a: np.ndarray, obstacles: list[list[A
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
-def label_transitions(dynamics: Any, data: TrajectorySet, threshold: float, start_threshold: float | None = None,
+def label_transitions(dynamics: Any, data: Dataset, threshold: float, start_threshold: float | None = None,
                       horizon: int = 3) -> LabeledTransitions:
     """Labelled transitions of every trajectory of `data` (see the module docstring)."""
     start_threshold = threshold if start_threshold is None else start_threshold
