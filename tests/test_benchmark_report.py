@@ -1,6 +1,9 @@
 """`rope-planning report` on a hand-made results file with known success rates and intervals."""
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -13,22 +16,53 @@ CLS = [0.01, 0.03, 0.05, 0.01, 0.02, 0.03, 0.04, 0.045, 0.09, 0.5]
 
 
 def _entry(scene, method, dist, attempts, recoveries, time_s):
+    record = {"method": method, "final_distance": dist, "success": dist <= 0.05, "time_spent": time_s,
+              "recoveries": [{"attempt": 0}] * recoveries,
+              "attempts": [{"time": 1.0, "status": "exact", "tree_size": 5}] * attempts}
+    return {"scene": scene, "method": method, "record": record}
+
+
+def _old_entry(scene, method, dist, attempts, recoveries, time_s):
+    """The layouts before benchmark/trial_entry.py: `time_s`, a recovery count, bare records."""
     record = {"method": method, "final_distance": dist, "success": dist <= 0.05, "time_s": time_s,
               "recoveries": recoveries, "attempts": [{"time": 1.0, "status": "exact", "tree_size": 5}] * attempts}
-    return {"scene": scene, "method": method, "record": record}
+    return record | {"scene": scene} if scene.endswith(("0", "5")) else {"scene": scene, "method": method,
+                                                                         "record": record}
 
 
 @pytest.fixture
 def run_dir(tmp_path):
-    lines = []
-    for i in range(10):
-        lines.append(_entry(f"scene_{i:03d}", "no-classifier", BASE[i], 1, 0, 10.0))
-        lines.append(_entry(f"scene_{i:03d}", "classifier", CLS[i], 2 + i % 2, i % 3, 20.0 + i))
-    (tmp_path / "trials.jsonl").write_text("".join(json.dumps(e) + "\n" for e in lines))
+    _write_run(tmp_path, _entry)
     (tmp_path / "run.json").write_text(json.dumps({"task": "dragging", "suite_name": "hand", "suite_id": "x",
                                                    "methods": ["no-classifier", "classifier"], "n_scenes": 10,
                                                    "budget_s": 60.0, "seed": 0, "trial_function": "hand"}))
     return tmp_path
+
+
+def _write_run(run_dir, make_entry):
+    lines = []
+    for i in range(10):
+        lines.append(make_entry(f"scene_{i:03d}", "no-classifier", BASE[i], 1, 0, 10.0))
+        lines.append(make_entry(f"scene_{i:03d}", "classifier", CLS[i], 2 + i % 2, i % 3, 20.0 + i))
+    (run_dir / "trials.jsonl").write_text("".join(json.dumps(e) + "\n" for e in lines))
+
+
+def test_report_refuses_an_old_trials_file_and_the_migration_rewrites_it(run_dir, capsys):
+    current = build_report(load_trials(run_dir)[0], ["no-classifier", "classifier"])
+    _write_run(run_dir, _old_entry)
+    assert main(["report", str(run_dir)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "trials.jsonl entry 1: an old trials format" in err
+    assert "scripts/migrate_trials.py" in err
+    script = Path(__file__).parents[1] / "scripts" / "migrate_trials.py"
+    out = run_dir / "migrated.jsonl"
+    done = subprocess.run([sys.executable, str(script), str(run_dir / "trials.jsonl"), "--out", str(out)],
+                          capture_output=True, text=True, check=True)
+    assert "20 line(s) migrated" in done.stdout
+    assert build_report(load_trials(out)[0], ["no-classifier", "classifier"]) == current
+    again = subprocess.run([sys.executable, str(script), str(out)], capture_output=True, text=True, check=True)
+    assert "0 line(s) migrated" in again.stdout  # idempotent
+    assert [json.loads(line)["scene"] for line in out.read_text().splitlines()][:2] == ["scene_000"] * 2
 
 
 def test_report_numbers(run_dir):

@@ -16,6 +16,7 @@ from rope_planning.benchmark.runner import RUN_MANIFEST, TRIALS_FILE
 from rope_planning.benchmark.scene_table import scene_table
 from rope_planning.benchmark.statistics import compare_paired, success_curve, wilson_interval
 from rope_planning.benchmark.time_to_success import success_times
+from rope_planning.benchmark.trial_entry import count, entry_record
 from rope_planning.benchmark.trial_log import TrialLog
 from rope_planning.errors import RopePlanningError
 from rope_planning.tasks.base import Task
@@ -52,30 +53,25 @@ class Trial:
     fidelity: TrialFidelity | None = None  # plans, contacts, overstretch (None: not a planner record)
 
 
-def _count(value: Any) -> int:
-    """A count stored as a number or as the list of the things counted."""
-    return len(value) if isinstance(value, list) else int(value)
-
-
 def _trial(entry: dict[str, Any], where: str) -> Trial:
-    """One results line: a benchmark entry {"scene", "method", "record": TrialRecord dict}, or a bare record.
+    """One results line (benchmark/trial_entry.py: {"scene", "method", ..., "record": TrialRecord dict}).
 
-    Time is the record's ``time_spent`` (or ``time_s``; seconds of its budget clock, null under an
-    extensions budget: NaN here), else the worker's wall time; a missing or NaN final distance counts
-    as a failure, and so does a dropped rope (its distance counts as inf).
+    Time is the record's ``time_spent`` (seconds of its budget clock, null under an extensions budget:
+    NaN here), else the worker's wall time; a missing or NaN final distance counts as a failure, and
+    so does a dropped rope (its distance counts as inf).
     """
-    record = entry.get("record", entry)
+    record = entry_record(entry, where)
     try:
         dropped = record.get("stop_reason") == "dropped"
-        time_s = record.get("time_spent", record.get("time_s", entry.get("wall_s", float("nan"))))
+        time_s = record.get("time_spent", entry.get("wall_s", float("nan")))
         return Trial(
-            scene=str(entry.get("scene", record.get("scene"))),
-            method=str(entry.get("method", record["method"])),
+            scene=str(entry["scene"]),
+            method=str(entry["method"]),
             final_distance=float("inf") if record["final_distance"] is None or dropped
             else float(record["final_distance"]),
             time_s=float("nan") if time_s is None else float(time_s),
-            attempts=_count(record.get("n_attempts", record.get("attempts", 0))),
-            recoveries=_count(record.get("n_recoveries", record.get("recoveries", 0))),
+            attempts=count(record, "attempts"),
+            recoveries=count(record, "recoveries"),
             dropped=dropped,
             fidelity=trial_fidelity(record),
         )

@@ -19,7 +19,7 @@ import numpy as np
 
 from rope_planning.benchmark.plan_fidelity import trial_fidelity
 from rope_planning.benchmark.report import SUCCESS_THRESHOLD, open_run
-from rope_planning.benchmark.trial_log import TrialLog
+from rope_planning.benchmark.trial_entry import count, read_entries
 from rope_planning.errors import RopePlanningError
 
 # CSV columns, in order: identity, outcome, effort, plan fidelity (plan_fidelity.py; empty: not in a
@@ -36,35 +36,30 @@ def run_entries(path: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any],
     kept; the run manifest or {}; the trials file) of a run folder or a trials .jsonl file."""
     file, manifest = open_run(path)
     entries, seen = [], set()
-    for entry in TrialLog(file).read():
-        record = entry.get("record", entry)
-        key = (entry.get("scene", record.get("scene_file")), entry.get("method", record.get("method")))
+    for entry in read_entries(file):
+        key = (entry["scene"], entry["method"])
         if key not in seen:
             seen.add(key)
             entries.append(entry)
     return entries, manifest, file
 
 
-def _count(value: Any) -> int:
-    return len(value) if isinstance(value, list) else int(value or 0)
-
-
 def trial_row(entry: dict[str, Any]) -> dict[str, Any]:
     """One CSV row (keys = CSV_COLUMNS) of a trials-file entry."""
-    r = entry.get("record", entry)
+    r = entry["record"]
     f = trial_fidelity(r)
     tol = SUCCESS_THRESHOLD if f.goal_tolerance is None else f.goal_tolerance
     reach = [true for pred, true in f.plans if pred <= tol]
     return {
-        "scene": entry.get("scene", Path(str(r.get("scene_file", ""))).stem),
-        "method": entry.get("method", r.get("method")),
+        "scene": entry["scene"],
+        "method": entry["method"],
         "task": entry.get("task", r.get("task")), "seed": entry.get("seed", r.get("seed")),
         "budget_s": entry.get("budget_s", r.get("budget_s")), "success": bool(r.get("success")),
         "stop_reason": r.get("stop_reason"), "initial_distance_m": r.get("initial_distance"),
         "final_distance_m": r.get("final_distance"), "time_s": r.get("time_spent", entry.get("wall_s")),
         "planning_time_s": r.get("planning_time"), "execution_time_s": r.get("execution_time"),
-        "attempts": _count(r.get("n_attempts", r.get("attempts", 0))),
-        "recoveries": _count(r.get("n_recoveries", r.get("recoveries", 0))),
+        "attempts": count(r, "attempts"),
+        "recoveries": count(r, "recoveries"),
         "executed_actions": len(r.get("executed_actions") or []), "unstable_steps": r.get("unstable_steps"),
         "max_grasp_force_n": r.get("max_grasp_force"), "executed_plans": len(f.plans),
         "predicted_to_reach": len(reach), "predicted_to_reach_missed": sum(not true <= tol for true in reach),
@@ -117,8 +112,8 @@ def write_ompl_log(rows: list[dict[str, Any]], manifest: dict[str, Any], out: st
 def trial_scene_file(entry: dict[str, Any], manifest: dict[str, Any], run_file: Path) -> Path:
     """The scene file of a trial: the recorded path, else `<suite>/<scene>.json` of the manifest's
     suite, else `<scene>.json` next to the trials file."""
-    record = entry.get("record", entry)
-    name = f"{entry.get('scene')}.json"
+    record = entry["record"]
+    name = f"{entry['scene']}.json"
     for candidate in (record.get("scene_file"), manifest.get("suite") and Path(manifest["suite"]) / name,
                       run_file.parent / name):
         if candidate and Path(candidate).is_file():
@@ -142,7 +137,7 @@ def replay_trial(entry: dict[str, Any], scene_file: Path) -> Replay:
     from rope_planning.scenes import Scene
     from rope_planning.sim import RopeEnv
 
-    record = entry.get("record", entry)
+    record = entry["record"]
     scene = Scene.load(scene_file)
     task = scene.make_task()
     env = RopeEnv(task, scene)
