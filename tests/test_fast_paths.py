@@ -80,7 +80,10 @@ def assert_same_dynamics(ref, fast, states, actions, obstacles):
 def assert_same_classifier(ref, fast, states, actions, predicted, obstacles, disagreement):
     p0 = ref.p_reliable(states, actions, predicted, obstacles, disagreement=disagreement)
     p1 = fast.p_reliable(states, actions, predicted, obstacles, disagreement=disagreement)
-    np.testing.assert_allclose(p1, p0, atol=1e-5, rtol=0)
+    # 1e-5, except where float32 rounding of the reference itself is larger: the shipped 5-member
+    # classifier's members reach |logit| ~ 750 on off-distribution states and their mean cancels most
+    # of it (torch float32 vs float64 on the same network: 5e-5 in logit, so up to 1.3e-5 in p)
+    np.testing.assert_allclose(p1, p0, atol=3e-5 if fast.mlp.members > 1 else 1e-5, rtol=0)
     clear = np.abs(p0 - 0.5) > 1e-5  # decisions at the threshold itself may round either way
     assert ((p1 > 0.5) == (p0 > 0.5))[clear].all()
     return p0

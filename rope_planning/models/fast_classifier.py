@@ -79,7 +79,7 @@ class FastClassifier:
                    disagreement: np.ndarray | None = None) -> np.ndarray:
         """[B, S], [B, A], [B, S], obstacles -> [B] p(reliable) (float64)."""
         z = self.logits(states, actions, predicted, obstacles, disagreement).astype(np.float64)
-        return 1.0 / (1.0 + np.exp(-z))
+        return 0.5 + 0.5 * np.tanh(0.5 * z)  # the logistic function without exp overflow at |z| > 709
 
 
 def fast_classifier(model: Any) -> Any:
