@@ -1,6 +1,6 @@
 config:
   kind: dynamics
-  variant: ensemble
+  variant: pe
   residual: true
   hidden:
   - 256
@@ -10,6 +10,10 @@ config:
   env_features: false
   min_log_var: -14.0
   max_log_var: 2.0
+  nll_steps: 1
+  mse_weight: 4.0
+  nll_detach_mean: true
+  calibrate: true
   train:
     horizon: 5
     lr: 0.001
@@ -19,7 +23,7 @@ config:
     val_fraction: 0.15
     weight_decay: 0.0
     seed: 0
-    max_minutes: 3.0
+    max_minutes: 10.0
     grad_clip: 10.0
 dataset_id: b46d3d65eda4ff85
 task: dual
