@@ -164,6 +164,8 @@ def main() -> int:
                    help="held-out stuck states for the 3-seed recovery comparison")
     p.add_argument("--summary-only", action="store_true",
                    help="only rewrite figures.md from the figures.json already in --out")
+    p.add_argument("--skip-recovery-seeds", action="store_true",
+                   help="do not train and compare the recovery network at 3 seeds (the longest step)")
     p.add_argument("--skip-grid", action="store_true", help="do not train the occupancy-grid CNN classifier")
     p.add_argument("--work", type=Path, help="datasets and runs (default runs/models/<task>)")
     p.add_argument("--out", type=Path, help="shipped models (default data/models/<task>)")
@@ -224,7 +226,8 @@ def main() -> int:
     figures.update(clf_figures)
     train("recovery", "recovery", clut, "--dynamics", str(runs / "dynamics"), "--classifier", str(runs / chosen))
     figures["recovery"] = evaluate("recovery", "recovery", clut_test)
-    figures["recovery_seeds"] = recovery_seeds(args, runs, work / "recovery_seeds", clut, clut_test, seconds)
+    if not args.skip_recovery_seeds:
+        figures["recovery_seeds"] = recovery_seeds(args, runs, work / "recovery_seeds", clut, clut_test, seconds)
 
     ship = {"dynamics": "dynamics", "full_dynamics": "full_dynamics", "classifier": chosen, "recovery": "recovery"}
     for target, source in ship.items():
@@ -241,7 +244,8 @@ def main() -> int:
                          "heldout_cluttered": args.heldout_seed + 1},
                "chosen_classifier": chosen, "checkpoint_mb": round(size_mb, 2), "seconds": seconds,
                "figures": figures,
-               "recovery_seeds_md": (work / "recovery_seeds" / "recovery_seeds.md").read_text()}
+               "recovery_seeds_md": "" if args.skip_recovery_seeds else
+               (work / "recovery_seeds" / "recovery_seeds.md").read_text()}
     (out / "figures.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
     (out / "figures.md").write_text(markdown_summary(summary))
     print(json.dumps({k: v for k, v in summary.items() if k != "figures"}, indent=1))
