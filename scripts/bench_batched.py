@@ -39,9 +39,9 @@ def tree_run(task, scene, dyn, clf, config: PlannerConfig, extensions: int) -> d
     """One gated tree run of `extensions` extensions -> s per extension, model evaluations per s."""
     unreachable = scene.goal + np.array([10.0, 10.0, 0.0])
     gate = ClassifierGate(clf, scene.obstacles, threshold=-1.0)
-    planner = config.planner
+    planner = config.search.planner
     cls = BatchedRrtPlanner if planner == "batched_rrt" else OmplPlanner
-    r = cls(task, scene.obstacles, unreachable, dyn, gate, config).plan(scene.start, math.inf,
+    r = cls(task, scene.obstacles, unreachable, dyn, gate, config.search).plan(scene.start, math.inf,
                                                                         max_extensions=extensions)
     return {"ext_us": 1e6 * r.planning_time / r.stats["extensions"],
             "evals_per_s": r.stats["candidates"] / r.planning_time}
@@ -50,9 +50,9 @@ def tree_run(task, scene, dyn, clf, config: PlannerConfig, extensions: int) -> d
 def mppi_run(task, scene, dyn, fast: bool) -> float:
     """Model evaluations (predicted states) per second of one MPPI plan call (`mppi_iterations` passes)."""
     config = PlannerConfig()
-    planner = MppiPlanner(task, scene.obstacles, scene.goal, fast_dynamics(dyn) if fast else dyn, config)
+    planner = MppiPlanner(task, scene.obstacles, scene.goal, fast_dynamics(dyn) if fast else dyn, config.mppi)
     r = planner.plan(scene.start, math.inf, seed=0)
-    return r.stats["passes"] * config.mppi_horizon * config.mppi_samples / r.planning_time
+    return r.stats["passes"] * config.mppi.mppi_horizon * config.mppi.mppi_samples / r.planning_time
 
 
 def quick_suite_scenes(task) -> list[Scene]:
@@ -69,7 +69,8 @@ def time_to_plan(task, scene: Scene, models, config: PlannerConfig, limit: float
     attempts, extensions, solved = 0, 0, False
     while not solved and time.process_time() - c0 < limit:
         left = limit - (time.process_time() - c0)
-        r = search.plan(scene.start, min(config.attempt_time_s, left), seed=seed + attempts, clock=time.process_time)
+        r = search.plan(scene.start, min(config.trial.attempt_time_s, left), seed=seed + attempts,
+                        clock=time.process_time)
         attempts += 1
         extensions += r.stats["extensions"]
         solved = r.status == "exact"
@@ -136,7 +137,7 @@ def profile_batched(task, scene, dyn, clf, extensions: int) -> dict[str, float]:
     totals: dict[str, float] = {}
     gate = ClassifierGate(clf, scene.obstacles, threshold=-1.0)
     planner = BatchedRrtPlanner(task, scene.obstacles, scene.goal + np.array([10.0, 10.0, 0.0]), dyn, gate,
-                                PlannerConfig(planner="batched_rrt"))
+                                PlannerConfig(planner="batched_rrt").search)
     saved = TreeNeighbours.nearest, gated_extension.check_many
     try:
         _timed(TreeNeighbours, "nearest", totals, "nearest neighbour")

@@ -136,7 +136,8 @@ def gated_planner(task, scene, dyn, clf, k: int, fast: bool) -> OmplPlanner:
     """The gated planner towards an unreachable goal; the classifier is evaluated, every transition accepted."""
     unreachable = scene.goal + np.array([10.0, 10.0, 0.0])
     gate = ClassifierGate(clf, scene.obstacles, threshold=-1.0, fast=fast)
-    planner = OmplPlanner(task, scene.obstacles, unreachable, dyn, gate, PlannerConfig(candidates_per_extension=k))
+    search = PlannerConfig(candidates_per_extension=k).search
+    planner = OmplPlanner(task, scene.obstacles, unreachable, dyn, gate, search)
     if not fast:
         planner.extender.dynamics = dyn
     return planner
@@ -225,7 +226,7 @@ def time_to_plan(task, dyn, clf, k: int, scene_seeds: list[int], limit: float) -
         scene = generate_scene(task, "cluttered", seed)
         gate = ClassifierGate(ClearanceClassifier(task, clf), scene.obstacles, 0.5)
         config = PlannerConfig(candidates_per_extension=k, max_consecutive_rejections=10 ** 6)
-        planner = OmplPlanner(task, scene.obstacles, scene.goal, CostedKinematics(task, dyn), gate, config)
+        planner = OmplPlanner(task, scene.obstacles, scene.goal, CostedKinematics(task, dyn), gate, config.search)
         r = planner.plan(scene.start, limit, seed=seed)
         out.append(r.planning_time if r.status == "exact" else limit)
     return out

@@ -31,7 +31,7 @@ def _problem(name):
     if name not in _CACHE:
         task = make_task(name)
         scene = generate_scene(task, *_SCENES[name])
-        _CACHE[name] = task, scene, ClearanceMap(task, scene.obstacles, PlannerConfig().clearance_resolution)
+        _CACHE[name] = task, scene, ClearanceMap(task, scene.obstacles, PlannerConfig().search.clearance_resolution)
     return _CACHE[name]
 
 
@@ -39,7 +39,7 @@ def _planner(name, gate=None, goal=None, **settings):
     task, scene, clearance = _problem(name)
     config = PlannerConfig(planner="batched_rrt", **settings)
     return BatchedRrtPlanner(task, scene.obstacles, scene.goal if goal is None else goal,
-                             FollowTheLeaderDynamics(task), gate or AcceptAll(), config, clearance=clearance)
+                             FollowTheLeaderDynamics(task), gate or AcceptAll(), config.search, clearance=clearance)
 
 
 def _unreachable(task):
@@ -196,7 +196,7 @@ def test_round_size_follows_the_tree():
 def test_planner_choice_from_config_and_method():
     task, scene, _ = _problem("dragging")
     config = load_planner_config(overrides=["planner=batched_rrt", "batch_size=32"])
-    assert (config.planner, config.batch_size) == ("batched_rrt", 32)
+    assert (config.search.planner, config.search.batch_size) == ("batched_rrt", 32)
     ctx = MethodContext(task, scene, kinematic_models(task), config, scene.collision_world(),
                         np.random.default_rng(0))
     planner, _ = make_method("classifier").build(ctx)

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from rope_planning.planning import PlannerConfig, run_trial
+from rope_planning.planning import PlannerConfig, SearchConfig, run_trial
 from rope_planning.planning.kinematic_models import ConstantClassifier, kinematic_models
 from rope_planning.planning.methods import METHODS, Method
 from rope_planning.planning.plan_result import PlanResult
@@ -152,7 +152,7 @@ def test_ompl_attempt_limit_reads_the_given_clock(dragging):
     task, scene = dragging
     models = kinematic_models(task)
     gate = ClassifierGate(ConstantClassifier(task.name, 0.9), scene.obstacles, 0.5)
-    planner = OmplPlanner(task, scene.obstacles, scene.goal, models.dynamics, gate, PlannerConfig())
+    planner = OmplPlanner(task, scene.obstacles, scene.goal, models.dynamics, gate, SearchConfig())
     ticks = iter(np.arange(0.0, 1e6, 0.01))
     result = planner.plan(scene.start, 1.0, seed=0, clock=lambda: float(next(ticks)))
     assert result.status in ("approximate", "no_solution")
@@ -184,5 +184,5 @@ def test_a_clock_of_another_kind_is_refused(dragging):
         run_trial(task, scene, "no-classifier", kinematic_models(task), config=PlannerConfig(), clock=WallClock())
     with pytest.raises(ValueError, match="unknown budget clock"):
         make_clock("cpu")
-    assert PlannerConfig(budget_kind="time").budget_kind == "wall"  # older configs and run headers
+    assert PlannerConfig(budget_kind="time").trial.budget_kind == "wall"  # older configs and run headers
     assert math.isfinite(make_clock("robot", threads=4).now())

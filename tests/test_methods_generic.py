@@ -58,8 +58,8 @@ def test_method_trial_gives_a_valid_record(problem, name):
     assert record.stop_reason in STOP_REASONS
     assert record.success == (record.final_distance <= task.goal_tolerance)
     assert record.goal_tolerance == task.goal_tolerance
-    assert 1 <= record.n_attempts <= TOY.max_replans + 1
-    assert record.extensions_used <= TOY.trial_extensions
+    assert 1 <= record.n_attempts <= TOY.trial.max_replans + 1
+    assert record.extensions_used <= TOY.trial.trial_extensions
     actions = np.asarray(record.executed_actions, dtype=float).reshape(-1, task.action_dim)
     assert np.all(np.linalg.norm(actions, axis=1) <= task.options.max_step + 1e-9)
     assert record.initial_distance == pytest.approx(task.goal_distance(scene.start, scene.goal), abs=0.02)

@@ -48,12 +48,13 @@ def test_config_file_then_overrides(tmp_path):
     yaml_file = tmp_path / "p.yaml"
     yaml_file.write_text("goal_bias: 0.2\nplanner: KPIECE1\nensemble_threshold: 0.001\n")
     config = load_planner_config(yaml_file, ["goal_bias=0.1", "attempt_time_s=3e1"])
-    assert (config.goal_bias, config.planner, config.ensemble_threshold, config.attempt_time_s) == \
+    assert (config.search.goal_bias, config.search.planner, config.gate.ensemble_threshold,
+            config.trial.attempt_time_s) == \
         (0.1, "KPIECE1", 0.001, 30.0)
     json_file = tmp_path / "p.json"
     json_file.write_text(json.dumps({"max_replans": 7, "budget_kind": "time"}))
-    assert load_planner_config(json_file).max_replans == 7
-    assert load_planner_config(json_file).budget_kind == "wall"  # the older name of the wall clock
+    assert load_planner_config(json_file).trial.max_replans == 7
+    assert load_planner_config(json_file).trial.budget_kind == "wall"  # the older name of the wall clock
     assert load_planner_config() == PlannerConfig()
 
 

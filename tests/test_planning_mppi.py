@@ -4,13 +4,13 @@ import math
 
 import numpy as np
 
-from rope_planning.planning import PlannerConfig
+from rope_planning.planning import MppiConfig
 from rope_planning.planning.kinematic_models import FollowTheLeaderDynamics
 from rope_planning.planning.mppi_planner import MppiPlanner
 from rope_planning.scenes import generate_scene
 from rope_planning.tasks import make_task
 
-CONFIG = PlannerConfig(mppi_samples=32, mppi_horizon=4, mppi_iterations=3)
+CONFIG = MppiConfig(mppi_samples=32, mppi_horizon=4, mppi_iterations=3)
 
 
 def _mppi(task, scene):

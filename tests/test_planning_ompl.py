@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from rope_planning.planning import PlannerConfig
+from rope_planning.planning import PlannerConfig, SearchConfig
 from rope_planning.planning import ompl_planner as ompl_module
 from rope_planning.planning.clearance_map import ClearanceMap
 from rope_planning.planning.kinematic_models import ConstantClassifier, FollowTheLeaderDynamics
@@ -34,9 +34,9 @@ def _planner(task, scene, config=None, goal=None):
     config = config or PlannerConfig()
     key = (task.name, scene.seed, scene.kind)
     if key not in _CLEARANCE:
-        _CLEARANCE[key] = ClearanceMap(task, scene.obstacles, config.clearance_resolution)
+        _CLEARANCE[key] = ClearanceMap(task, scene.obstacles, config.search.clearance_resolution)
     return OmplPlanner(task, scene.obstacles, scene.goal if goal is None else goal, FollowTheLeaderDynamics(task),
-                       AcceptAll(), config, clearance=_CLEARANCE[key])
+                       AcceptAll(), config.search, clearance=_CLEARANCE[key])
 
 
 def _unreachable(task):
@@ -88,7 +88,7 @@ def test_planned_gripper_moves_are_collision_free(dragging):
 def test_always_reject_classifier_reports_not_progressing(dragging):
     task, scene = dragging
     clf = ConstantClassifier(task.name, p=0.5)  # p <= threshold is a rejection
-    config = PlannerConfig(max_consecutive_rejections=12)
+    config = SearchConfig(max_consecutive_rejections=12)
     ompl = OmplPlanner(task, scene.obstacles, scene.goal, FollowTheLeaderDynamics(task),
                        ClassifierGate(clf, scene.obstacles, 0.5), config)
     result = ompl.plan(scene.start, math.inf, seed=0, max_extensions=BUDGET)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rope_planning.errors import RopePlanningError
-from rope_planning.planning import PlannerConfig, TrialRecord, TrialTrace, method_names, run_trial
+from rope_planning.planning import PlannerConfig, TrialConfig, TrialRecord, TrialTrace, method_names, run_trial
 from rope_planning.planning.trial_clock import WallClock
 from rope_planning.planning.kinematic_models import ConstantClassifier, FollowTheLeaderDynamics, kinematic_models
 from rope_planning.scenes import generate_scene
@@ -96,7 +96,7 @@ def test_wall_clock_budget_is_respected(dragging):
     assert record.stop_reason == "budget" and not record.success
     assert 3.0 <= record.time_spent <= 3.0 + 0.05
     assert record.n_attempts >= 3
-    assert all(a.planning_time <= config.attempt_time_s + 0.05 for a in record.attempts)
+    assert all(a.planning_time <= config.trial.attempt_time_s + 0.05 for a in record.attempts)
 
 
 def test_extension_budget_is_respected(dragging):
@@ -141,7 +141,7 @@ def test_other_methods_run(method):
 def test_attempts_leave_budget_for_execution():
     from rope_planning.planning.trial import attempt_limit
 
-    config = PlannerConfig(attempt_time_s=60.0, execution_reserve_s=2.0)
+    config = TrialConfig(attempt_time_s=60.0, execution_reserve_s=2.0)
     assert attempt_limit(config, 180.0) == 60.0
     assert attempt_limit(config, 40.0) == 38.0
     assert attempt_limit(config, 3.0) == 1.5

@@ -62,7 +62,7 @@ class PlannerTrial:
 
     @property
     def budget_clock(self) -> str:
-        return str(self.planner_config().budget_kind)
+        return str(self.planner_config().trial.budget_kind)
 
     def __call__(self, task_name: str, scene_path: str, method: str, budget_s: float, seed: int) -> dict[str, Any]:
         import torch

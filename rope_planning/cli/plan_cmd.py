@@ -41,13 +41,13 @@ def add_planner_options(p: argparse.ArgumentParser, budget: float) -> None:
                    help=f"OMPL control planner (RRT, KPIECE1, EST; SST is not offered: the ompl 2.0.1 bindings cannot "
                         f"build it) or batched_rrt, the numpy RRT growing many children per model call "
                         f"(docs/planning.md) "
-                        f"(default: {defaults.planner})")
+                        f"(default: {defaults.search.planner})")
     p.add_argument("--attempt-time", type=positive_float, default=None, metavar="SECONDS",
                    help=f"planning time limit of one attempt in seconds, also capped by the budget left "
-                        f"(default: {defaults.attempt_time_s:g})")
+                        f"(default: {defaults.trial.attempt_time_s:g})")
     p.add_argument("--candidates", type=positive_int, default=None,
                    help=f"candidate controls evaluated per tree extension in one batched model call "
-                        f"(default: {defaults.candidates_per_extension})")
+                        f"(default: {defaults.search.candidates_per_extension})")
     p.add_argument("--threads", type=positive_int, default=1,
                    help="torch CPU threads (default 1: the planner's small batches run fastest on one)")
     p.add_argument("--device", default="cpu",

@@ -15,7 +15,8 @@ from typing import Any
 
 from rope_planning.cli.arg_types import MAX_SCENE_BYTES, input_file
 from rope_planning.errors import RopePlanningError
-from rope_planning.planning.config import BUDGET_KINDS, PlannerConfig, load_planner_config
+from rope_planning.planning.config import PlannerConfig, load_planner_config
+from rope_planning.planning.config_parts import BUDGET_KINDS
 
 BUDGET_CLOCK_HELP = ("what --budget counts: robot = CPU seconds of planning and recovery scoring plus each executed "
                      "action's nominal duration (dragging 1 s, dual: gripper displacement at 0.1 m/s), which machine "
@@ -45,7 +46,7 @@ def resolve_planner_config(args: argparse.Namespace, flags: dict[str, Any] | Non
         overrides.append(f"budget_kind={clock}")
     overrides += list(getattr(args, "overrides", None) or [])
     config = load_planner_config(path, overrides)
-    if clock is not None and config.budget_kind != clock:
-        raise RopePlanningError(f"--budget-clock {clock} and --set budget_kind={config.budget_kind} disagree; "
+    if clock is not None and config.trial.budget_kind != clock:
+        raise RopePlanningError(f"--budget-clock {clock} and --set budget_kind={config.trial.budget_kind} disagree; "
                                 "give one of them")
     return config

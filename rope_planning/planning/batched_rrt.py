@@ -32,7 +32,7 @@ import numpy as np
 from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.models.interfaces import DynamicsModel
 from rope_planning.planning.clearance_map import ClearanceMap
-from rope_planning.planning.config import PlannerConfig
+from rope_planning.planning.config_parts import SearchConfig
 from rope_planning.planning.gated_extension import ACCEPTED, GatedExtender
 from rope_planning.planning.ompl_planner import HEARTBEAT_S, goal_dims, state_bounds
 from rope_planning.planning.plan_result import PlanResult, sample_tree_edges
@@ -48,7 +48,7 @@ class BatchedRrtPlanner:
     """Same `plan(start, time_limit, seed, max_extensions, clock) -> PlanResult` contract as `OmplPlanner`."""
 
     def __init__(self, task: Task, obstacles: list[Obstacle], goal: np.ndarray, dynamics: DynamicsModel,
-                 gate: TransitionGate, config: PlannerConfig, clearance: ClearanceMap | None = None):
+                 gate: TransitionGate, config: SearchConfig, clearance: ClearanceMap | None = None):
         self.task = task
         self.obstacles = list(obstacles)
         self.goal = np.asarray(goal, dtype=float)

@@ -55,11 +55,11 @@ def _no_gate(ctx: MethodContext) -> TransitionGate:
 
 
 def _classifier_gate(ctx: MethodContext) -> TransitionGate:
-    return ClassifierGate(ctx.models.classifier, ctx.scene.obstacles, ctx.config.accept_threshold)
+    return ClassifierGate(ctx.models.classifier, ctx.scene.obstacles, ctx.config.gate.accept_threshold)
 
 
 def _ensemble_gate(ctx: MethodContext) -> TransitionGate:
-    return EnsembleGate(ensemble_threshold(ctx.config, ctx.task.name))
+    return EnsembleGate(ensemble_threshold(ctx.config.gate, ctx.task.name))
 
 
 def _collision_gate(ctx: MethodContext) -> TransitionGate:
@@ -67,8 +67,8 @@ def _collision_gate(ctx: MethodContext) -> TransitionGate:
 
 
 def _learned_recovery(ctx: MethodContext) -> RecoveryPolicy:
-    return LearnedRecoveryPolicy(ctx.task, ctx.models.recovery, ctx.world, ctx.config.recovery_samples,
-                           ctx.config.recovery_noise)
+    return LearnedRecoveryPolicy(ctx.task, ctx.models.recovery, ctx.world, ctx.config.recovery.recovery_samples,
+                                 ctx.config.recovery.recovery_noise)
 
 
 def _random_recovery(ctx: MethodContext) -> RecoveryPolicy:
@@ -76,20 +76,20 @@ def _random_recovery(ctx: MethodContext) -> RecoveryPolicy:
 
 
 def _ompl(ctx: MethodContext, dynamics: DynamicsModel, gate: TransitionGate) -> Planner:
-    """The tree planner `config.planner` names: an OMPL one, or the batched RRT."""
-    if ctx.config.planner == "batched_rrt":
+    """The tree planner `config.search.planner` names: an OMPL one, or the batched RRT."""
+    if ctx.config.search.planner == "batched_rrt":
         from rope_planning.planning.batched_rrt import BatchedRrtPlanner
 
-        return BatchedRrtPlanner(ctx.task, ctx.scene.obstacles, ctx.scene.goal, dynamics, gate, ctx.config)
+        return BatchedRrtPlanner(ctx.task, ctx.scene.obstacles, ctx.scene.goal, dynamics, gate, ctx.config.search)
     from rope_planning.planning.ompl_planner import OmplPlanner  # OMPL is imported only when used
 
-    return OmplPlanner(ctx.task, ctx.scene.obstacles, ctx.scene.goal, dynamics, gate, ctx.config)
+    return OmplPlanner(ctx.task, ctx.scene.obstacles, ctx.scene.goal, dynamics, gate, ctx.config.search)
 
 
 def _mppi(ctx: MethodContext, dynamics: DynamicsModel, gate: TransitionGate) -> Planner:
     from rope_planning.planning.mppi_planner import MppiPlanner
 
-    return MppiPlanner(ctx.task, ctx.scene.obstacles, ctx.scene.goal, dynamics, ctx.config)
+    return MppiPlanner(ctx.task, ctx.scene.obstacles, ctx.scene.goal, dynamics, ctx.config.mppi)
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ from rope_planning.geometry.collision import CollisionWorld
 from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.geometry.sdf import scene_sdf
 from rope_planning.models.interfaces import DynamicsModel
-from rope_planning.planning.config import PlannerConfig
+from rope_planning.planning.config_parts import MppiConfig
 from rope_planning.planning.plan_result import PlanResult, rollout_plan
 from rope_planning.tasks.feasibility import action_valid
 from rope_planning.tasks.base import Task
@@ -31,7 +31,7 @@ class MppiPlanner:
     """Same `plan(start, time_limit, seed, max_extensions) -> PlanResult` contract as `OmplPlanner`."""
 
     def __init__(self, task: Task, obstacles: list[Obstacle], goal: np.ndarray, dynamics: DynamicsModel,
-                 config: PlannerConfig):
+                 config: MppiConfig):
         self.task = task
         self.obstacles = list(obstacles)
         self.world = CollisionWorld(self.obstacles)

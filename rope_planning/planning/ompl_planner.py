@@ -30,7 +30,7 @@ from rope_planning.errors import RopePlanningError  # noqa: E402
 from rope_planning.geometry.obstacles import Obstacle  # noqa: E402
 from rope_planning.models.interfaces import DynamicsModel  # noqa: E402
 from rope_planning.planning.clearance_map import ClearanceMap  # noqa: E402
-from rope_planning.planning.config import PlannerConfig  # noqa: E402
+from rope_planning.planning.config_parts import SearchConfig  # noqa: E402
 from rope_planning.planning.gated_extension import GatedExtender  # noqa: E402
 from rope_planning.planning.ompl_state_io import StateIO  # noqa: E402
 from rope_planning.planning.plan_result import PlanResult, sample_tree_edges  # noqa: E402
@@ -87,13 +87,13 @@ def ompl_spaces(task: Task, low: np.ndarray, high: np.ndarray
     return space, cspace
 
 
-def _make_rrt(si: oc.SpaceInformation, config: PlannerConfig, space: ob.StateSpace, goal_dims: list[int]):
+def _make_rrt(si: oc.SpaceInformation, config: SearchConfig, space: ob.StateSpace, goal_dims: list[int]):
     planner = oc.RRT(si)
     planner.setGoalBias(config.goal_bias)
     return planner
 
 
-def _make_sst(si: oc.SpaceInformation, config: PlannerConfig, space: ob.StateSpace, goal_dims: list[int]):
+def _make_sst(si: oc.SpaceInformation, config: SearchConfig, space: ob.StateSpace, goal_dims: list[int]):
     try:
         return oc.SST(si)
     except TypeError:  # ompl 2.0.1's nanobind bindings declare control.SST without a constructor
@@ -107,12 +107,12 @@ def _register_goal_projection(space: ob.StateSpace, goal_dims: list[int], rope_w
         ob.RealVectorOrthogonalProjectionEvaluator(space, [0.05 * rope_weight] * len(goal_dims), goal_dims))
 
 
-def _make_kpiece(si: oc.SpaceInformation, config: PlannerConfig, space: ob.StateSpace, goal_dims: list[int]):
+def _make_kpiece(si: oc.SpaceInformation, config: SearchConfig, space: ob.StateSpace, goal_dims: list[int]):
     _register_goal_projection(space, goal_dims, config.rope_weight)
     return oc.KPIECE1(si)  # OMPL's default goal bias (0.05); the bindings expose no setter
 
 
-def _make_est(si: oc.SpaceInformation, config: PlannerConfig, space: ob.StateSpace, goal_dims: list[int]):
+def _make_est(si: oc.SpaceInformation, config: SearchConfig, space: ob.StateSpace, goal_dims: list[int]):
     _register_goal_projection(space, goal_dims, config.rope_weight)
     return oc.EST(si)
 
@@ -133,7 +133,7 @@ class OmplPlanner:
     """Plans in one scene with one dynamics model and one gate; `plan` may be called repeatedly."""
 
     def __init__(self, task: Task, obstacles: list[Obstacle], goal: np.ndarray, dynamics: DynamicsModel,
-                 gate: TransitionGate, config: PlannerConfig, clearance: ClearanceMap | None = None):
+                 gate: TransitionGate, config: SearchConfig, clearance: ClearanceMap | None = None):
         self.task = task
         self.obstacles = list(obstacles)
         if config.planner not in PLANNERS:

@@ -29,6 +29,7 @@ import numpy as np
 
 from rope_planning.errors import RopePlanningError
 from rope_planning.planning.config import PlannerConfig
+from rope_planning.planning.config_parts import TrialConfig
 from rope_planning.planning.methods import MethodContext, make_method
 from rope_planning.planning.problem_checks import check_problem
 from rope_planning.planning.trial_clock import TrialClock, make_clock
@@ -139,7 +140,7 @@ class TrialTrace:
     executed_states: list[np.ndarray] = field(default_factory=list)
 
 
-def attempt_limit(config: PlannerConfig, remaining: float) -> float:
+def attempt_limit(config: TrialConfig, remaining: float) -> float:
     """Planning time (s) of the next attempt: `attempt_time_s`, leaving `execution_reserve_s` of the
     `remaining` budget to execute the plan (half of what is left once that is short)."""
     if remaining > 2 * config.execution_reserve_s:
@@ -153,15 +154,16 @@ def run_trial(task: Task, scene: Scene, method: str, models: Any, budget_s: floa
               clock: TrialClock | None = None) -> TrialRecord:
     """Plan and execute `scene` with `method` and `models` (a bundle with .dynamics, .classifier,
     .recovery, .full_dynamics). `clock`: what the budget counts (default: a fresh one of
-    `config.budget_kind`, started now; its kind must match). Raises RopePlanningError on bad input
+    `config.trial.budget_kind`, started now; its kind must match). Raises RopePlanningError on bad input
     before any planning."""
     config = config or PlannerConfig()
+    limits = config.trial
     recipe = make_method(method)
     check_problem(task, scene)
     recipe.check_models(models, task)
-    clock = clock or make_clock(config.budget_kind, _torch_threads())
-    if clock.kind != config.budget_kind:
-        raise ValueError(f"a {clock.kind} clock for a config with budget_kind {config.budget_kind!r}")
+    clock = clock or make_clock(limits.budget_kind, _torch_threads())
+    if clock.kind != limits.budget_kind:
+        raise ValueError(f"a {clock.kind} clock for a config with budget_kind {limits.budget_kind!r}")
     rng = np.random.default_rng(seed)
     ctx = MethodContext(task, scene, models, config, scene.collision_world(), rng)
     planner, recovery = recipe.build(ctx)
@@ -210,20 +212,20 @@ def run_trial(task: Task, scene: Scene, method: str, models: Any, budget_s: floa
         return n, spent, True
 
     while distance > task.goal_tolerance:
-        remaining = budget_s - clock.now() if timed else config.trial_extensions - record.extensions_used
+        remaining = budget_s - clock.now() if timed else limits.trial_extensions - record.extensions_used
         if remaining <= 0:
             record.stop_reason = "budget"
             break
-        if len(record.attempts) >= config.max_replans:
+        if len(record.attempts) >= limits.max_replans:
             record.stop_reason = "max_replans"
             break
         started = clock.now()
         attempt_seed = seed + len(record.attempts)
         if timed:
-            result = planner.plan(state, attempt_limit(config, remaining), seed=attempt_seed, clock=clock.now)
+            result = planner.plan(state, attempt_limit(limits, remaining), seed=attempt_seed, clock=clock.now)
         else:
             result = planner.plan(state, math.inf, seed=attempt_seed,
-                                  max_extensions=int(min(config.attempt_extensions, remaining)))
+                                  max_extensions=int(min(limits.attempt_extensions, remaining)))
         record.extensions_used += int(result.stats.get("extensions", 0))
         planning_time = result.planning_time
         if trace is not None:
@@ -257,14 +259,14 @@ def run_trial(task: Task, scene: Scene, method: str, models: Any, budget_s: floa
             + f"tree {result.tree_size}, {executed} actions -> distance {distance:.3f} m, "
             f"recoveries {record.n_recoveries}, "
             + (f"{clock.now():.0f}/{budget_s:.0f} s ({clock.kind})" if timed
-               else f"{record.extensions_used}/{config.trial_extensions} extensions"))
+               else f"{record.extensions_used}/{limits.trial_extensions} extensions"))
         if dropped:
             record.stop_reason = "dropped"
             break
         if not finite:
             record.stop_reason = "sim_failure"
             break
-        if recovery is None and stuck >= config.max_stuck_replans:
+        if recovery is None and stuck >= limits.max_stuck_replans:
             record.stop_reason = "stuck"
             break
     else:
