@@ -33,8 +33,8 @@ from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.models.interfaces import DynamicsModel
 from rope_planning.planning.clearance_map import ClearanceMap
 from rope_planning.planning.config_parts import SearchConfig
-from rope_planning.planning.gated_extension import ACCEPTED, GatedExtender
-from rope_planning.planning.ompl_planner import HEARTBEAT_S, goal_dims, state_bounds
+from rope_planning.planning.gated_extension import ACCEPTED
+from rope_planning.planning.ompl_planner import HEARTBEAT_S, GatedSearch, goal_dims
 from rope_planning.planning.plan_result import PlanResult, sample_tree_edges
 from rope_planning.planning.transition_gates import TransitionGate
 from rope_planning.planning.tree_neighbours import TreeNeighbours
@@ -44,23 +44,12 @@ from rope_planning.tasks.base import Task
 MIN_ROUND = 8  # samples of a round from a small tree (batch_tree_fraction)
 
 
-class BatchedRrtPlanner:
+class BatchedRrtPlanner(GatedSearch):
     """Same `plan(start, time_limit, seed, max_extensions, clock) -> PlanResult` contract as `OmplPlanner`."""
 
     def __init__(self, task: Task, obstacles: list[Obstacle], goal: np.ndarray, dynamics: DynamicsModel,
                  gate: TransitionGate, config: SearchConfig, clearance: ClearanceMap | None = None):
-        self.task = task
-        self.obstacles = list(obstacles)
-        self.goal = np.asarray(goal, dtype=float)
-        self.dynamics = dynamics
-        self.config = config
-        self.rng = np.random.default_rng(0)  # replaced by one made from the seed in each `plan`
-        self.low, self.high = state_bounds(task, config.rope_bounds_margin)
-        g = 3 * task.n_grippers
-        self.scale = np.concatenate([np.ones(g), np.full(task.state_dim - g, config.rope_weight)])
-        self.clearance = clearance or ClearanceMap(task, obstacles, config.clearance_resolution)
-        self.extender = GatedExtender(task, dynamics, gate, self.clearance, obstacles, self.low, self.high,
-                                      1, config.max_consecutive_rejections, self.rng)
+        super().__init__(task, obstacles, goal, dynamics, gate, config, clearance, 1)
         self.goal_dims = goal_dims(task)
         self.heartbeat: Callable[[str], None] | None = None  # as OmplPlanner.heartbeat
 

@@ -129,16 +129,15 @@ def goal_dims(task: Task) -> list[int]:
     return [int(i) for i in np.round(idx)[: 2 if task.goal_planar else 3]]
 
 
-class OmplPlanner:
-    """Plans in one scene with one dynamics model and one gate; `plan` may be called repeatedly."""
+class GatedSearch:
+    """What every gated tree search of one scene holds: the task, goal, model, state bounds, the
+    weighted distance's scale, the gripper clearance map and the gated extender (`candidates` controls
+    per extension)."""
 
     def __init__(self, task: Task, obstacles: list[Obstacle], goal: np.ndarray, dynamics: DynamicsModel,
-                 gate: TransitionGate, config: SearchConfig, clearance: ClearanceMap | None = None):
+                 gate: TransitionGate, config: SearchConfig, clearance: ClearanceMap | None, candidates: int):
         self.task = task
         self.obstacles = list(obstacles)
-        if config.planner not in PLANNERS:
-            raise RopePlanningError(f"planner {config.planner} is not an OMPL planner (batched_rrt: "
-                                    f"planning.batched_rrt.BatchedRrtPlanner)")
         self.goal = np.asarray(goal, dtype=float)
         self.dynamics = dynamics
         self.config = config
@@ -148,8 +147,18 @@ class OmplPlanner:
         self.scale = np.concatenate([np.ones(g), np.full(task.state_dim - g, config.rope_weight)])
         self.clearance = clearance or ClearanceMap(task, obstacles, config.clearance_resolution)
         self.extender = GatedExtender(task, dynamics, gate, self.clearance, obstacles, self.low, self.high,
-                                      config.candidates_per_extension, config.max_consecutive_rejections,
-                                      self.rng)
+                                      candidates, config.max_consecutive_rejections, self.rng)
+
+
+class OmplPlanner(GatedSearch):
+    """Plans in one scene with one dynamics model and one gate; `plan` may be called repeatedly."""
+
+    def __init__(self, task: Task, obstacles: list[Obstacle], goal: np.ndarray, dynamics: DynamicsModel,
+                 gate: TransitionGate, config: SearchConfig, clearance: ClearanceMap | None = None):
+        if config.planner not in PLANNERS:
+            raise RopePlanningError(f"planner {config.planner} is not an OMPL planner (batched_rrt: "
+                                    f"planning.batched_rrt.BatchedRrtPlanner)")
+        super().__init__(task, obstacles, goal, dynamics, gate, config, clearance, config.candidates_per_extension)
         self.goal_dims = goal_dims(task)
         # Called with a one-line status every HEARTBEAT_S of wall time while an attempt runs (the CLI
         # prints it, so a long attempt is not silent); None: quiet. Never changes the search.
