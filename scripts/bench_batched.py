@@ -34,6 +34,8 @@ from rope_planning.planning.transition_gates import ClassifierGate
 from rope_planning.planning.tree_neighbours import TreeNeighbours
 from rope_planning.scenes.scene import Scene
 
+from bench_planner import _timed  # scripts/ is on sys.path when these scripts run
+
 
 def tree_run(task, scene, dyn, clf, config: PlannerConfig, extensions: int) -> dict[str, float]:
     """One gated tree run of `extensions` extensions -> s per extension, model evaluations per s."""
@@ -118,18 +120,6 @@ def run_batched(task, dyn, clf, models, scene, extensions: int, batches: list[in
               f"{sum(r['solved'] for r in runs)}/{len(runs)}, attempts " + " ".join(str(r["attempts"]) for r in runs)
               + ", wall s " + " ".join(f"{r['wall_s']:.1f}" for r in runs), flush=True)
     return fig
-
-
-def _timed(owner, name: str, totals: dict[str, float], key: str) -> None:
-    fn = getattr(owner, name)
-
-    def wrapper(*args, **kwargs):
-        t = time.perf_counter()
-        try:
-            return fn(*args, **kwargs)
-        finally:
-            totals[key] = totals.get(key, 0.0) + time.perf_counter() - t
-    setattr(owner, name, wrapper)
 
 
 def profile_batched(task, scene, dyn, clf, extensions: int) -> dict[str, float]:

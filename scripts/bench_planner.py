@@ -151,6 +151,7 @@ def gated_rrt(task, scene, dyn, clf, k: int, extensions: int, fast: bool = True)
 
 
 def _timed(obj, name: str, totals: dict[str, float], key: str) -> None:
+    """Wrap `obj.name` so that every call adds its seconds to `totals[key]` (also used by bench_batched.py)."""
     fn = getattr(obj, name)
 
     def wrapper(*args, **kwargs):
@@ -158,7 +159,7 @@ def _timed(obj, name: str, totals: dict[str, float], key: str) -> None:
         try:
             return fn(*args, **kwargs)
         finally:
-            totals[key] += time.perf_counter() - t
+            totals[key] = totals.get(key, 0.0) + time.perf_counter() - t
     setattr(obj, name, wrapper)
 
 
