@@ -1,7 +1,8 @@
 """Every fast path of the planner is a pure speed change: the numpy twins of the learned models give
-the torch path's predictions to 1e-5 and the same accept/reject decisions (tiny random networks and
-the shipped models, both tasks), the memcpy state transfer round-trips exactly, and the gripper
-validity shortcuts give the full path check's answers. No timing here (scripts/bench_planner.py)."""
+the torch path's predictions to 1e-5 (the classifier's, in float64 on both paths, to 1e-8) and the
+same accept/reject decisions (tiny random networks and the shipped models, both tasks), the memcpy
+state transfer round-trips exactly, and the gripper validity shortcuts give the full path check's
+answers. No timing here (scripts/bench_planner.py)."""
 
 import numpy as np
 import pytest
@@ -80,10 +81,9 @@ def assert_same_dynamics(ref, fast, states, actions, obstacles):
 def assert_same_classifier(ref, fast, states, actions, predicted, obstacles, disagreement):
     p0 = ref.p_reliable(states, actions, predicted, obstacles, disagreement=disagreement)
     p1 = fast.p_reliable(states, actions, predicted, obstacles, disagreement=disagreement)
-    # 1e-5, except where float32 rounding of the reference itself is larger: the shipped 5-member
-    # classifier's members reach |logit| ~ 750 on off-distribution states and their mean cancels most
-    # of it (torch float32 vs float64 on the same network: 5e-5 in logit, so up to 1.3e-5 in p)
-    np.testing.assert_allclose(p1, p0, atol=3e-5 if fast.mlp.members > 1 else 1e-5, rtol=0)
+    # both evaluate the classifier in float64: in float32 the shipped 5-member classifier's members
+    # (|logit| ~ 750 off distribution, cancelling in the mean) moved p by up to 3e-5 between the paths
+    np.testing.assert_allclose(p1, p0, atol=1e-8, rtol=0)
     clear = np.abs(p0 - 0.5) > 1e-5  # decisions at the threshold itself may round either way
     assert ((p1 > 0.5) == (p0 > 0.5))[clear].all()
     return p0

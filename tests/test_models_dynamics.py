@@ -190,6 +190,17 @@ def test_pe_calibration_is_the_maximum_likelihood_scale_on_the_validation_split(
     assert gaussian_nll(mean - s2, var) <= gaussian_nll(mean - s2, raw)
 
 
+def test_pe_fast_samples_equal_the_training_forward_in_means_and_variances(pe, free):
+    s, a = free.states[:, 0], free.actions[:, 0]
+    fast, var = pe.samples(s, a)
+    with torch.no_grad():
+        slow, log_vars = rollout_net(pe.net, pe.frame, torch.from_numpy(s), torch.from_numpy(a)[:, None])
+    np.testing.assert_allclose(fast, slow[:, :, 0].numpy(), atol=1e-5)
+    slow_var = (log_vars[0].exp() * pe.net.out_norm.std ** 2).numpy()
+    np.testing.assert_allclose(var, slow_var, rtol=1e-4, atol=1e-12)
+    assert var.shape == fast.shape and (var > 0).all()
+
+
 def test_pe_checkpoint_round_trips_and_is_validated(pe, free, tmp_path):
     with torch.no_grad():
         pe.net.var_scale.copy_(torch.linspace(0.5, 2.0, 33))

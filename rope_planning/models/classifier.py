@@ -114,14 +114,16 @@ class LearnedClassifier(CheckpointedModel):
         return 2 * s + a + env + contact + (1 if self.config.use_disagreement else 0)
 
     def features(self, states: np.ndarray, actions: np.ndarray, predicted: np.ndarray, obstacles: Any,
-                 disagreement: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
-        """-> (vector features [B, F] float32, voxels [B, 3, X, Y, Z] or None). `obstacles`: one
-        scene's list or one list per sample."""
-        states = np.asarray(states, dtype=np.float32)
-        predicted = np.asarray(predicted, dtype=np.float32)
+                 disagreement: np.ndarray | None = None, dtype: Any = np.float32
+                 ) -> tuple[np.ndarray, np.ndarray | None]:
+        """-> (vector features [B, F] of `dtype` (float32 for training, float64 for the reference
+        inference path), voxels [B, 3, X, Y, Z] or None). `obstacles`: one scene's list or one list
+        per sample."""
+        states = np.asarray(states, dtype=dtype)
+        predicted = np.asarray(predicted, dtype=dtype)
         local, origin = to_local(self.task, states)
         pred_local = (points(self.task, predicted) - origin[:, None, :]).reshape(predicted.shape)
-        parts = [local, pred_local, np.asarray(actions, dtype=np.float32)]
+        parts = [local, pred_local, np.asarray(actions, dtype=dtype)]
         grid = None
         d = transition_sdf(self.task, states, predicted, obstacles) if self.config.contact_features else None
         if self.config.encoder == "sdf":
@@ -138,13 +140,13 @@ class LearnedClassifier(CheckpointedModel):
                     raise RopePlanningError("this classifier uses the ensemble disagreement: pass it or attach "
                                             "its dynamics model (load_model_bundle does)")
                 _, disagreement = self.dynamics.predict_with_uncertainty(states, actions)
-            parts.append(np.log10(np.asarray(disagreement, dtype=np.float32)[:, None] + 1e-8))
-        return np.concatenate(parts, axis=1).astype(np.float32), grid
+            parts.append(np.log10(np.asarray(disagreement, dtype=dtype)[:, None] + 1e-8))
+        return np.concatenate(parts, axis=1).astype(dtype), grid
 
     @torch.no_grad()
     def logits_from_features(self, vec: np.ndarray, grid: np.ndarray | None) -> np.ndarray:
         dev = self.device
-        g = torch.from_numpy(np.asarray(grid, dtype=np.float32)).to(dev) if grid is not None else None
+        g = torch.from_numpy(np.asarray(grid, dtype=vec.dtype)).to(dev) if grid is not None else None
         return self.net(torch.from_numpy(vec).to(dev), g).cpu().numpy()
 
     def p_reliable(self, states: np.ndarray, actions: np.ndarray, predicted: np.ndarray,
@@ -152,7 +154,10 @@ class LearnedClassifier(CheckpointedModel):
         """[B, S], [B, A], [B, S], obstacles -> [B] p(reliable) in [0, 1]."""
         if np.shape(states)[-1] != self.task.state_dim:
             raise ValueError(f"states must be [B, {self.task.state_dim}], got {np.shape(states)}")
-        vec, grid = self.features(states, actions, predicted, obstacles, disagreement)
+        # float64 for the vector encoder: a 5-member mean cancels member logits of |z| ~ 750 on
+        # off-distribution states, where float32 rounding alone moves p by 1e-5 (the grid CNN stays float32)
+        dtype = np.float64 if self.config.encoder == "sdf" else np.float32
+        vec, grid = self.features(states, actions, predicted, obstacles, disagreement, dtype)
         return expit(self.logits_from_features(vec, grid))
 
     def checkpoint_extra(self) -> dict[str, Any]:

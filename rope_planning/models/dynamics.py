@@ -98,13 +98,8 @@ class DynamicsNet(nn.Module):
         else:
             out = self.mlp(z)
         log_var = None
-        if self.config.variant == "gaussian":
-            out, log_var = out[..., : self.state_dim], out[..., self.state_dim:]
-            log_var = log_var.clamp(self.config.min_log_var, self.config.max_log_var)
-        elif self.config.variant == "pe":
-            out, raw = out[..., : self.state_dim], out[..., self.state_dim:]
-            log_var = self.log_var_max - F.softplus(self.log_var_max - raw)
-            log_var = self.log_var_min + F.softplus(log_var - self.log_var_min)
+        if self.config.variant in PROBABILISTIC:
+            out, log_var = out[..., : self.state_dim], self.bound_log_var(out[..., self.state_dim:])
         delta = self.out_norm.inverse(out)
         return (x + delta if self.config.residual else delta), log_var
 
@@ -122,13 +117,19 @@ class DynamicsNet(nn.Module):
                 std, mean = self.in_norm.std, self.in_norm.mean
                 layers[0] = (w0 / std[None, :, None], b0 - ((mean / std) @ w0)[:, None, :])
                 wl, bl = layers[-1]
-                layers[-1] = (wl * self.out_norm.std, bl * self.out_norm.std + self.out_norm.mean)
+                scale, shift = self.out_norm.std, self.out_norm.mean
+                if self.config.variant in PROBABILISTIC:  # the log-variance half stays in normalised units
+                    scale = torch.cat([scale, torch.ones_like(scale)])
+                    shift = torch.cat([shift, torch.zeros_like(shift)])
+                layers[-1] = (wl * scale, bl * scale + shift)
             self._folded, self._folded_key = layers, key
         return self._folded
 
-    def fast_forward(self, x: np.ndarray, u: np.ndarray, env: np.ndarray | None = None) -> np.ndarray:
-        """Inference for deterministic and ensemble variants: model-frame x [B, D], u [B, A],
-        env [B, E] -> next x [K, B, D] (same values as `forward`, fewer operations at batch 1)."""
+    def fast_forward(self, x: np.ndarray, u: np.ndarray, env: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, torch.Tensor | None]:
+        """Inference for every variant but MC dropout: model-frame x [B, D], u [B, A], env [B, E] ->
+        (next x [K, B, D], log-variance [K, B, D] in normalised units or None); the same values as
+        `forward`, with fewer operations at batch 1."""
         parts = [x, u] + ([env] if env is not None else [])
         layers = self.folded_layers()
         h = torch.from_numpy(np.concatenate(parts, axis=1).astype(np.float32, copy=False)).to(layers[0][0].device)
@@ -138,8 +139,18 @@ class DynamicsNet(nn.Module):
             h = torch.baddbmm(b, h, w)
             if i < last:
                 h = torch.relu(h)
+        log_var = None
+        if self.config.variant in PROBABILISTIC:
+            h, log_var = h[..., : self.state_dim], self.bound_log_var(h[..., self.state_dim:])
         out = h.cpu().numpy()
-        return x + out if self.config.residual else out
+        return (x + out if self.config.residual else out), log_var
+
+    def bound_log_var(self, raw: torch.Tensor) -> torch.Tensor:
+        """The head's raw log-variance [..., D] -> bounded (clamped, or PETS' soft bounds for `pe`)."""
+        if self.config.variant == "gaussian":
+            return raw.clamp(self.config.min_log_var, self.config.max_log_var)
+        log_var = self.log_var_max - F.softplus(self.log_var_max - raw)
+        return self.log_var_min + F.softplus(log_var - self.log_var_min)
 
     @property
     def samples(self) -> int:
@@ -220,12 +231,13 @@ class LearnedDynamics(CheckpointedModel):
                 ) -> tuple[np.ndarray, np.ndarray | None]:
         """-> (K sampled next states [K, B, S], aleatoric variance [K, B, S] in m^2 or None)."""
         states, actions = self._check(states, actions)
-        if self.config.variant in ("deterministic", "ensemble"):
+        if self.config.variant != "dropout":
             local, origin = to_local(self.task, states)
             env_fn = self.env_fn(obstacles if obstacles is not None else [])
             env = env_fn(0, states) if env_fn is not None else None
-            nxt = self.net.fast_forward(local, actions, env)
-            return from_local(self.task, nxt, np.broadcast_to(origin, nxt.shape[:-1] + (3,))), None
+            nxt, log_var = self.net.fast_forward(local, actions, env)
+            var = None if log_var is None else (log_var.exp() * self.net.out_norm.std ** 2).cpu().numpy()
+            return from_local(self.task, nxt, np.broadcast_to(origin, nxt.shape[:-1] + (3,))), var
         self.net.mlp.mc_dropout = self.config.variant == "dropout"
         try:
             env_fn = self.env_fn(obstacles if obstacles is not None else [])

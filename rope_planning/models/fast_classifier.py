@@ -1,6 +1,7 @@
 """Numpy twin of the `sdf`-encoder reliability classifier (see fast_inference.py for the folding):
 the local frame and the input normalisation folded into the first layer, no torch per query.
-Gives the reference path's probabilities to float32 rounding (tests/test_fast_paths.py)."""
+Evaluated in float64 as the reference path is (its member logits cancel in the mean), so it gives the
+reference's probabilities to 1e-9 (tests/test_fast_paths.py)."""
 
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ class FastClassifier:
         wx, wp = w0[:, :S].copy(), w0[:, S:2 * S]
         # features: x_local = x (I - C), predicted_local = p - x C
         w0[:, :S] = np.einsum("ij,kjh->kih", np.eye(S) - frame, wx) - np.einsum("ij,kjh->kih", frame, wp)
-        self.mlp = NumpyEnsembleMLP([(w0, b0), *layers[1:]])
+        self.mlp = NumpyEnsembleMLP([(w0, b0), *layers[1:]], np.float64)
         self._in = {}
         self.contact, self.margin = cfg.contact_features, cfg.contact_margin
         end = self.mlp.in_dim - (1 if self.use_disagreement else 0)
@@ -44,14 +45,14 @@ class FastClassifier:
 
     def logits(self, states: np.ndarray, actions: np.ndarray, predicted: np.ndarray, obstacles: Any,
                disagreement: np.ndarray | None = None) -> np.ndarray:
-        """[B, S], [B, A], [B, S] -> [B] logits (float32)."""
+        """[B, S], [B, A], [B, S] -> [B] logits (float64)."""
         S = self.task.state_dim
         b = len(states)
         if np.shape(states) != (b, S) or np.shape(predicted) != (b, S):
             raise ValueError(f"states and predicted must be [B, {S}], got {np.shape(states)}, {np.shape(predicted)}")
         inp = self._in.get(b)
         if inp is None:
-            inp = self._in[b] = np.empty((b, self.mlp.in_dim), dtype=np.float32)
+            inp = self._in[b] = np.empty((b, self.mlp.in_dim), dtype=np.float64)
         inp[:, :S] = states
         inp[:, S:2 * S] = predicted
         inp[:, 2 * S:self._env[0]] = actions
@@ -71,7 +72,7 @@ class FastClassifier:
                 disagreement = self.model.features(states, actions, predicted, obstacles)[0][:, -1]
                 inp[:, -1] = disagreement
             else:
-                inp[:, -1] = np.log10(np.asarray(disagreement, dtype=np.float32) + np.float32(1e-8))
+                inp[:, -1] = np.log10(np.asarray(disagreement, dtype=np.float64) + 1e-8)
         out = self.mlp(inp)[:, :, 0]
         return out[0].copy() if len(out) == 1 else out.mean(0)
 

@@ -47,24 +47,26 @@ def _numpy(t: Any) -> np.ndarray:
 
 class NumpyEnsembleMLP:
     """Exported `EnsembleMLP` layers (float64 W [K, in, out], b [K, 1, out], ReLU between), evaluated
-    in float32 with preallocated buffers: x [B, in] shared by the K members -> [K, B, out].
+    in `dtype` (float32, or float64 where the reference computes in float64) with preallocated
+    buffers: x [B, in] shared by the K members -> [K, B, out].
     The returned array is a buffer the next call overwrites."""
 
-    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]]):
+    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], dtype: Any = np.float32):
         w0, b0 = layers[0]
+        self.dtype = dtype
         self.members, self.in_dim, h = w0.shape
         # the K first layers side by side: one product for every member (they share the input)
-        self.w0 = np.ascontiguousarray(w0.transpose(1, 0, 2).reshape(self.in_dim, -1), dtype=np.float32)
-        self.b0 = np.ascontiguousarray(b0.reshape(1, -1), dtype=np.float32)
-        self.rest = [(np.ascontiguousarray(w, dtype=np.float32), np.ascontiguousarray(b, dtype=np.float32))
+        self.w0 = np.ascontiguousarray(w0.transpose(1, 0, 2).reshape(self.in_dim, -1), dtype=dtype)
+        self.b0 = np.ascontiguousarray(b0.reshape(1, -1), dtype=dtype)
+        self.rest = [(np.ascontiguousarray(w, dtype=dtype), np.ascontiguousarray(b, dtype=dtype))
                      for w, b in layers[1:]]
         self.sizes = [h] + [w.shape[-1] for w, _ in self.rest]
         self.out_dim = self.sizes[-1]
         self._buffers: dict[int, list[np.ndarray]] = {}
 
     def _alloc(self, b: int) -> list[np.ndarray]:
-        bufs = [np.empty((b, self.members * self.sizes[0]), dtype=np.float32)]
-        bufs += [np.empty((self.members, b, n), dtype=np.float32) for n in self.sizes[1:]]
+        bufs = [np.empty((b, self.members * self.sizes[0]), dtype=self.dtype)]
+        bufs += [np.empty((self.members, b, n), dtype=self.dtype) for n in self.sizes[1:]]
         if len(self._buffers) > 16:
             self._buffers.clear()
         self._buffers[b] = bufs

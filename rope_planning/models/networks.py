@@ -37,6 +37,8 @@ class EnsembleMLP(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         last = len(self._layers) - 1
         for i, (w, b) in enumerate(self._layers):
+            if x.dtype != w.dtype:  # inference in float64 on the float32 weights (exact casts)
+                w, b = w.to(x.dtype), b.to(x.dtype)
             x = torch.baddbmm(b, x, w)
             if i < last:
                 x = torch.relu(x)
@@ -61,7 +63,7 @@ class Normalizer(nn.Module):
         return self
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return (x - self.mean) / self.std
+        return (x - self.mean.to(x.dtype)) / self.std.to(x.dtype)
 
     def inverse(self, z: torch.Tensor) -> torch.Tensor:
         return z * self.std + self.mean
