@@ -1,6 +1,7 @@
 """Execution backends: run one function over many items in parallel, results as they finish.
 
-`imap_unordered(fn, items, workers, backend)` is the one entry point. Results come back in
+`imap_unordered(fn, items, workers, backend)` is the one entry point (`BackendConfig` holds its
+settings for callers that pass them on: `BackendConfig(...).imap(fn, items)`). Results come back in
 completion order, so a caller that wants determinism must make each result depend only on its
 item (the item carries its own seed), never on which worker ran it or when.
 
@@ -28,6 +29,7 @@ import socket
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
@@ -42,6 +44,22 @@ Result = TypeVar("Result")
 
 class BackendError(RopePlanningError):
     """A backend that cannot be used (unknown name, Ray not installed, cluster unreachable)."""
+
+
+@dataclass(frozen=True)
+class BackendConfig:
+    """Where `imap_unordered` runs the work: `workers` processes (local) or tasks in flight (ray; 0: as
+    many as the cluster has CPUs), the `backend` (BACKENDS), the Ray `address` (None: RAY_ADDRESS, else
+    a private Ray on this machine) and `fresh_process` (every item in a new worker process)."""
+
+    workers: int = 1
+    backend: str = "local"
+    address: str | None = None
+    fresh_process: bool = False
+
+    def imap(self, fn: Callable[[Item], Result], items: Iterable[Item]) -> Iterator[tuple[Item, Result]]:
+        """`imap_unordered(fn, items)` with these settings."""
+        return imap_unordered(fn, items, self.workers, self.backend, self.address, self.fresh_process)
 
 
 def imap_unordered(

@@ -22,6 +22,7 @@ from rope_planning.benchmark.runner import run_benchmark
 from rope_planning.benchmark.suites import load_suite
 from rope_planning.benchmark.trial_functions import noop_trial, synthetic_trial
 from rope_planning.benchmark.trial_log import TrialLog
+from rope_planning.parallel import BackendConfig
 
 METHODS = ("classifier+recovery", "classifier", "classifier+random-recovery", "no-classifier", "full-dynamics",
            "ensemble-gating", "collision-checking", "mppi")
@@ -31,8 +32,8 @@ def _noop_run(suite, methods, workers: int, backend: str, root: Path, n_scenes: 
     out = Path(tempfile.mkdtemp(dir=root))
     t0 = time.perf_counter()
     address = "local" if backend == "ray" else None  # a new private Ray instance, never someone else's
-    s = run_benchmark(suite, methods, out, noop_trial, "noop", budget_s=0.0, workers=workers, backend=backend,
-                      address=address, max_scenes=n_scenes, progress=False)
+    s = run_benchmark(suite, methods, out, noop_trial, "noop", budget_s=0.0,
+                      backend=BackendConfig(workers, backend, address), max_scenes=n_scenes, progress=False)
     return s.finished, time.perf_counter() - t0
 
 
@@ -68,8 +69,8 @@ def main() -> None:
     out = Path(tempfile.mkdtemp(dir=root))
     sleep_s, n_scenes = 0.5, 10
     t0 = time.perf_counter()
-    s = run_benchmark(suite, methods[:2], out, synthetic_trial, "synthetic", budget_s=sleep_s, workers=2,
-                      max_scenes=n_scenes, progress=False)
+    s = run_benchmark(suite, methods[:2], out, synthetic_trial, "synthetic", budget_s=sleep_s,
+                      backend=BackendConfig(workers=2), max_scenes=n_scenes, progress=False)
     wall = time.perf_counter() - t0
     ideal = s.finished * sleep_s / 2
     print(f"synthetic {sleep_s} s trials, 2 workers: {s.finished} trials in {wall:.2f} s (ideal {ideal:.2f} s, "

@@ -27,10 +27,10 @@ class _Record:
 def test_planner_trial_calls_run_trial(monkeypatch, tmp_path):
     calls = []
 
-    def fake_run_trial(task, scene, method, models, budget_s, seed, config, scene_file):
-        assert config == planning.PlannerConfig()  # no config given: the defaults
-        calls.append((task.name, scene.seed, method, models, budget_s, seed, Path(scene_file).name))
-        return _Record(method=method, final_distance=0.01 * len(calls), time_spent=1.5, attempts=[{}, {}],
+    def fake_run_trial(task, scene, spec, models, scene_file):
+        assert spec.config == planning.PlannerConfig()  # no config given: the defaults
+        calls.append((task.name, scene.seed, spec.method, models, spec.budget_s, spec.seed, Path(scene_file).name))
+        return _Record(method=spec.method, final_distance=0.01 * len(calls), time_spent=1.5, attempts=[{}, {}],
                        recoveries=[{}], n_attempts=2, n_recoveries=1)
 
     monkeypatch.setattr(planning, "run_trial", fake_run_trial)

@@ -15,6 +15,7 @@ from rope_planning.benchmark.suites import SuiteError, load_suite, make_suite
 from rope_planning.benchmark.trial_functions import synthetic_trial
 from rope_planning.cli.main import main
 from rope_planning.errors import RopePlanningError
+from rope_planning.parallel import BackendConfig
 
 REPO = Path(__file__).resolve().parents[1]
 METHODS = ["no-classifier", "classifier", "classifier+recovery"]
@@ -92,8 +93,8 @@ def test_failing_trials_are_recorded_and_retried(suite_dir, tmp_path):
 def test_results_do_not_depend_on_worker_count(suite_dir, tmp_path):
     suite = load_suite(suite_dir)
     run_benchmark(suite, METHODS, tmp_path / "w1", synthetic_trial, "synthetic", budget_s=0, progress=False)
-    run_benchmark(suite, METHODS, tmp_path / "w2", synthetic_trial, "synthetic", budget_s=0, workers=2,
-                  progress=False)
+    run_benchmark(suite, METHODS, tmp_path / "w2", synthetic_trial, "synthetic", budget_s=0,
+                  backend=BackendConfig(workers=2), progress=False)
     assert _stable(_lines(tmp_path / "w1")) == _stable(_lines(tmp_path / "w2"))
 
 

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from rope_planning.planning import PlannerConfig, SearchConfig, run_trial
+from rope_planning.planning import PlannerConfig, SearchConfig, TrialSpec, run_trial
 from rope_planning.planning.kinematic_models import ConstantClassifier, kinematic_models
 from rope_planning.planning.methods import METHODS, Method
 from rope_planning.planning.plan_result import PlanResult
@@ -69,7 +69,7 @@ def test_robot_clock_counts_planning_cpu_plus_nominal_execution_exactly(dragging
     cpu = FakeCpu()
     planner = FixedPlanner(task, [[0.03, 0.0], [0.0, 0.03], [-0.03, 0.0]], lambda: cpu.burn(0.25))
     _with_planner(monkeypatch, planner)
-    record = run_trial(task, scene, "fixed", kinematic_models(task), budget_s=10.0, config=PlannerConfig(),
+    record = run_trial(task, scene, TrialSpec("fixed", budget_s=10.0, config=PlannerConfig()), kinematic_models(task),
                        clock=RobotClock(cpu))
     assert record.budget_clock == "robot" and record.stop_reason == "budget"
     assert [a.started_at for a in record.attempts] == [0.0, 3.25, 6.5, 9.75]
@@ -93,8 +93,8 @@ def test_recovery_scoring_counts_as_planning(dragging, monkeypatch):
         return scorer(*args, **kwargs)
 
     monkeypatch.setattr(models.recovery, "recovery_probability", slow_scoring)
-    record = run_trial(task, scene, "classifier+recovery", models, budget_s=100.0,
-                       config=PlannerConfig(max_replans=2), clock=RobotClock(cpu))
+    spec = TrialSpec("classifier+recovery", budget_s=100.0, config=PlannerConfig(max_replans=2))
+    record = run_trial(task, scene, spec, models, clock=RobotClock(cpu))
     assert record.n_recoveries == 2 and record.stop_reason == "max_replans"
     assert [a.planning_time for a in record.attempts] == [0.5, 0.5]  # OMPL itself burns no fake CPU
     assert record.execution_time == 2.0 and record.time_spent == 3.0
@@ -167,7 +167,7 @@ def test_extensions_budget_gives_the_same_record_byte_for_byte(dragging):
     def record():
         models = kinematic_models(task)
         models.classifier = ConstantClassifier(task.name, 0.9)
-        return json.dumps(run_trial(task, scene, "classifier", models, seed=4, config=config).to_dict())
+        return json.dumps(run_trial(task, scene, TrialSpec("classifier", seed=4, config=config), models).to_dict())
 
     first = record()
     assert record() == first
@@ -181,7 +181,8 @@ def test_extensions_budget_gives_the_same_record_byte_for_byte(dragging):
 def test_a_clock_of_another_kind_is_refused(dragging):
     task, scene = dragging
     with pytest.raises(ValueError, match="wall clock"):
-        run_trial(task, scene, "no-classifier", kinematic_models(task), config=PlannerConfig(), clock=WallClock())
+        run_trial(task, scene, TrialSpec("no-classifier", config=PlannerConfig()), kinematic_models(task),
+                  clock=WallClock())
     with pytest.raises(ValueError, match="unknown budget clock"):
         make_clock("cpu")
     assert PlannerConfig(budget_kind="time").trial.budget_kind == "wall"  # older configs and run headers

@@ -13,6 +13,7 @@ from rope_planning.models.dynamics import LearnedDynamics
 from rope_planning.models.fast_classifier import FastClassifier, fast_classifier
 from rope_planning.models.fast_inference import FastDynamics, fast_dynamics
 from rope_planning.planning.clearance_map import ClearanceMap
+from rope_planning.planning.config_parts import SearchConfig
 from rope_planning.planning.gated_extension import GatedExtender
 from rope_planning.planning.ompl_planner import ompl_spaces, state_bounds
 from rope_planning.planning.ompl_state_io import StateIO
@@ -162,14 +163,15 @@ def test_fast_extension_makes_the_reference_decisions(shipped):
     """GatedExtender + ClassifierGate through the twins and through torch: same accept/reject and next state."""
     task, dyn, clf = shipped
     scene = generate_scene(task, "cluttered", 0)
-    low, high = state_bounds(task)
     cmap = ClearanceMap(task, scene.obstacles)
     outcomes = set()
     for k in (1, 3):
-        fast = GatedExtender(task, dyn, ClassifierGate(clf, scene.obstacles, 0.5), cmap, scene.obstacles,
-                             low, high, k, rng=np.random.default_rng(k))
-        ref = GatedExtender(task, dyn, ClassifierGate(clf, scene.obstacles, 0.5, fast=False), cmap, scene.obstacles,
-                            low, high, k, rng=np.random.default_rng(k), fast=False)
+        config = SearchConfig(candidates_per_extension=k)
+        fast = GatedExtender(task, dyn, ClassifierGate(clf, scene.obstacles, 0.5), cmap, config,
+                             rng=np.random.default_rng(k))
+        ref = GatedExtender(task, dyn, ClassifierGate(clf, scene.obstacles, 0.5, fast=False), cmap, config,
+                            rng=np.random.default_rng(k), fast=False)
+        np.testing.assert_array_equal(fast.state_low, state_bounds(task)[0])
         assert fast.dynamics is not dyn and ref.dynamics is dyn
         states, actions = transitions(task, scene, 60, seed=k, anywhere=False)
         for x, a in zip(states, actions):

@@ -9,7 +9,7 @@ import pytest
 
 from rope_planning.benchmark.report import build_report, load_trials, markdown_table
 from rope_planning.data.collect import CollectConfig, collect_trajectory
-from rope_planning.planning import TrialRecord, run_trial
+from rope_planning.planning import TrialRecord, TrialSpec, run_trial
 from rope_planning.planning.kinematic_models import kinematic_models
 from rope_planning.planning.trial import STOP_REASONS
 from rope_planning.scenes import generate_scene
@@ -168,7 +168,7 @@ def test_a_dropped_rope_ends_the_trial_as_a_failure_with_stop_reason_dropped():
     """Dragging the rope over the table takes about mu * m * g = 0.6 N; a 0.3 N grasp lets go."""
     scene = generate_scene(make_task("dragging"), "cluttered", 1)
     weak = make_task("dragging", sim={"grasp_max_force": 0.3})
-    record = run_trial(weak, scene, "classifier+recovery", kinematic_models(weak), budget_s=60, seed=0)
+    record = run_trial(weak, scene, TrialSpec("classifier+recovery", budget_s=60, seed=0), kinematic_models(weak))
     assert "dropped" in STOP_REASONS
     assert record.stop_reason == "dropped" and not record.success
     assert record.n_attempts == 1 and 1 <= len(record.executed_actions) <= record.attempts[0].n_actions

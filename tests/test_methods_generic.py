@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from rope_planning.planning import PlannerConfig, TrialRecord, method_names
+from rope_planning.planning import PlannerConfig, TrialRecord, TrialSpec, method_names
 from rope_planning.planning.kinematic_models import kinematic_models
 from rope_planning.planning.methods import MethodContext, make_method
 from rope_planning.planning.plan_result import PLAN_STATUSES, rollout_plan
@@ -53,7 +53,7 @@ def test_method_builds_and_plans_a_toy_problem(problem, name):
 @pytest.mark.parametrize("name", method_names())
 def test_method_trial_gives_a_valid_record(problem, name):
     task, scene = problem
-    record = run_trial(task, scene, name, kinematic_models(task), seed=1, config=TOY)
+    record = run_trial(task, scene, TrialSpec(name, seed=1, config=TOY), kinematic_models(task))
     assert record.method == name and record.task == task.name and record.seed == 1
     assert record.stop_reason in STOP_REASONS
     assert record.success == (record.final_distance <= task.goal_tolerance)

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from rope_planning.errors import RopePlanningError
-from rope_planning.planning import PlannerConfig, TrialConfig, TrialRecord, TrialTrace, method_names, run_trial
+from rope_planning.planning import (PlannerConfig, TrialConfig, TrialRecord, TrialSpec, TrialTrace, method_names,
+                                    run_trial)
 from rope_planning.planning.trial_clock import WallClock
 from rope_planning.planning.kinematic_models import ConstantClassifier, FollowTheLeaderDynamics, kinematic_models
 from rope_planning.scenes import generate_scene
@@ -44,7 +45,7 @@ def _without_timings(d):
 def test_gated_trial_succeeds_in_simulation(dragging):
     task, scene = dragging
     trace = TrialTrace()
-    record = run_trial(task, scene, "classifier+recovery", kinematic_models(task), seed=0, config=COUNTED,
+    record = run_trial(task, scene, TrialSpec("classifier+recovery", seed=0, config=COUNTED), kinematic_models(task),
                        trace=trace)
     assert record.success and record.stop_reason == "success"
     assert record.final_distance <= task.goal_tolerance < record.initial_distance
@@ -56,7 +57,7 @@ def test_gated_trial_succeeds_in_simulation(dragging):
 
 def test_record_round_trips_through_json(dragging):
     task, scene = dragging
-    record = run_trial(task, scene, "no-classifier", kinematic_models(task), seed=3, config=COUNTED)
+    record = run_trial(task, scene, TrialSpec("no-classifier", seed=3, config=COUNTED), kinematic_models(task))
     again = TrialRecord.from_dict(json.loads(json.dumps(record.to_dict())))
     assert again == record
 
@@ -64,7 +65,7 @@ def test_record_round_trips_through_json(dragging):
 def test_recovery_is_invoked_when_stuck(dragging):
     task, scene = dragging
     models = kinematic_models(task, p_reliable=0.0)
-    record = run_trial(task, scene, "classifier+recovery", models, config=COUNTED.replace(max_replans=4))
+    record = run_trial(task, scene, TrialSpec("classifier+recovery", config=COUNTED.replace(max_replans=4)), models)
     assert record.stop_reason == "max_replans"
     assert [a.status for a in record.attempts] == ["not_progressing"] * 4
     assert record.n_recoveries == 4 and len(record.executed_actions) == 4
@@ -76,9 +77,9 @@ def test_recovery_is_invoked_when_stuck(dragging):
 def test_random_recovery_and_giving_up_without_recovery(dragging):
     task, scene = dragging
     models = kinematic_models(task, p_reliable=0.0)
-    rec = run_trial(task, scene, "classifier+random-recovery", models, config=COUNTED.replace(max_replans=3))
+    rec = run_trial(task, scene, TrialSpec("classifier+random-recovery", config=COUNTED.replace(max_replans=3)), models)
     assert rec.n_recoveries == 3 and all(r.predicted_probability is None for r in rec.recoveries)
-    stuck = run_trial(task, scene, "classifier", models, config=COUNTED.replace(max_stuck_replans=2))
+    stuck = run_trial(task, scene, TrialSpec("classifier", config=COUNTED.replace(max_stuck_replans=2)), models)
     assert stuck.stop_reason == "stuck" and stuck.n_recoveries == 0 and not stuck.executed_actions
 
 
@@ -90,7 +91,7 @@ def test_wall_clock_budget_is_respected(dragging):
     models.classifier = ConstantClassifier(task.name, 0.9)
     clock = FakeClock(5e-3)
     config = PlannerConfig(budget_kind="wall", attempt_time_s=1.0, execution_reserve_s=0.5)
-    record = run_trial(task, _unreachable(scene, task), "classifier", models, budget_s=3.0, config=config,
+    record = run_trial(task, _unreachable(scene, task), TrialSpec("classifier", budget_s=3.0, config=config), models,
                        clock=WallClock(clock.perf_counter))
     assert record.budget_clock == "wall"
     assert record.stop_reason == "budget" and not record.success
@@ -104,7 +105,7 @@ def test_extension_budget_is_respected(dragging):
     models = kinematic_models(task)
     models.classifier = ConstantClassifier(task.name, 0.9)
     config = COUNTED.replace(attempt_extensions=300, trial_extensions=1000)
-    record = run_trial(task, _unreachable(scene, task), "classifier", models, config=config)
+    record = run_trial(task, _unreachable(scene, task), TrialSpec("classifier", config=config), models)
     assert record.stop_reason == "budget" and not record.success
     assert [a.stats["extensions"] for a in record.attempts] == [300, 300, 300, 100]
 
@@ -115,8 +116,8 @@ def test_same_seed_same_trial(dragging):
     task, scene = dragging
 
     def trial(seed):
-        return _without_timings(run_trial(task, scene, "classifier+recovery", kinematic_models(task), seed=seed,
-                                          config=COUNTED).to_dict())
+        return _without_timings(run_trial(task, scene, TrialSpec("classifier+recovery", seed=seed, config=COUNTED),
+                                          kinematic_models(task)).to_dict())
 
     first = trial(1)
     other = trial(2)
@@ -131,9 +132,8 @@ def test_other_methods_run(method):
     # shipped stiff rope its predictions, not the planners, would decide the outcome.
     task = make_task("dragging", sim={"bend_stiffness": 0.0})
     scene = generate_scene(task, "free", 2)
-    record = run_trial(task, scene, method, kinematic_models(task), seed=1,
-                       config=COUNTED.replace(trial_extensions=5000, mppi_samples=64, mppi_horizon=6,
-                                              mppi_iterations=1))
+    config = COUNTED.replace(trial_extensions=5000, mppi_samples=64, mppi_horizon=6, mppi_iterations=1)
+    record = run_trial(task, scene, TrialSpec(method, seed=1, config=config), kinematic_models(task))
     assert record.n_attempts >= 1 and record.executed_actions
     assert record.final_distance < record.initial_distance
 
@@ -159,27 +159,27 @@ def test_bad_input_is_refused_before_planning(dragging):
     task, scene = dragging
     models = kinematic_models(task)
     with pytest.raises(RopePlanningError, match="unknown method"):
-        run_trial(task, scene, "nope", models)
+        run_trial(task, scene, TrialSpec("nope"), models)
     with pytest.raises(RopePlanningError, match="trained for task 'dual'"):
         other = kinematic_models(task)
         other.classifier = ConstantClassifier("dual")
-        run_trial(task, scene, "classifier", other)
+        run_trial(task, scene, TrialSpec("classifier"), other)
     with pytest.raises(RopePlanningError, match="needs a recovery model"):
-        run_trial(task, scene, "classifier+recovery", kinematic_models(task).__class__(FollowTheLeaderDynamics(task),
-                                                                                      ConstantClassifier(task.name)))
+        run_trial(task, scene, TrialSpec("classifier+recovery"),
+                  kinematic_models(task).__class__(FollowTheLeaderDynamics(task), ConstantClassifier(task.name)))
     far = scene.__class__(**{**scene.__dict__, "goal": np.array([5.0, 0.0, task.rope.radius])})
     with pytest.raises(RopePlanningError, match="out of bounds"):
-        run_trial(task, far, "no-classifier", models, config=COUNTED)
+        run_trial(task, far, TrialSpec("no-classifier", config=COUNTED), models)
     def box_at(xy):  # a box obstacle of 10 cm, 10 cm high, centred over `xy`
         return Obstacle(kind="box", pos=[float(xy[0]), float(xy[1]), 0.05], size=[0.05, 0.05, 0.05], yaw=0.0,
                         name="test_box")
 
     blocked = scene.__class__(**{**scene.__dict__, "obstacles": [*scene.obstacles, box_at(scene.goal)]})
     with pytest.raises(RopePlanningError, match="inside an obstacle"):
-        run_trial(task, blocked, "no-classifier", models, config=COUNTED)
+        run_trial(task, blocked, TrialSpec("no-classifier", config=COUNTED), models)
     in_box = scene.__class__(**{**scene.__dict__, "obstacles": [*scene.obstacles, box_at(scene.start[:2])]})
     with pytest.raises(RopePlanningError, match="start state in collision"):
-        run_trial(task, in_box, "no-classifier", models, config=COUNTED)
+        run_trial(task, in_box, TrialSpec("no-classifier", config=COUNTED), models)
 
 
 @pytest.mark.slow
@@ -193,7 +193,8 @@ def test_shipped_models_solve_the_demo_dragging_scene():
         pytest.skip(f"no shipped models in {directory}")
     scene = Scene.load(demo_scene_path("dragging"))
     task = scene.make_task()
-    record = run_trial(task, scene, "classifier+recovery", load_model_bundle(directory, task), budget_s=60, seed=0)
+    record = run_trial(task, scene, TrialSpec("classifier+recovery", budget_s=60, seed=0),
+                       load_model_bundle(directory, task))
     assert record.success, record.to_dict()
 
 
@@ -201,10 +202,10 @@ def test_a_running_attempt_reports_progress_without_changing_the_trial(dragging,
     from rope_planning.planning import ompl_planner
 
     task, scene = dragging
-    quiet = run_trial(task, scene, "classifier", kinematic_models(task), seed=2, config=COUNTED)
+    quiet = run_trial(task, scene, TrialSpec("classifier", seed=2, config=COUNTED), kinematic_models(task))
     monkeypatch.setattr(ompl_planner, "HEARTBEAT_S", 0.0)  # a status line at every OMPL iteration
     lines: list[str] = []
-    loud = run_trial(task, scene, "classifier", kinematic_models(task), seed=2, config=COUNTED,
+    loud = run_trial(task, scene, TrialSpec("classifier", seed=2, config=COUNTED), kinematic_models(task),
                      progress=lines.append)
     beats = [line for line in lines if line.startswith("planning: ")]
     assert beats and "extensions" in beats[-1] and "rejected by the gate" in beats[-1]

@@ -14,7 +14,7 @@ from rope_planning.benchmark.runner import run_benchmark
 from rope_planning.benchmark.suites import load_suite, make_suite
 from rope_planning.benchmark.trial_export import replay_trial, run_entries, trial_scene_file
 from rope_planning.cli.main import main
-from rope_planning.planning import PlannerConfig, run_trial
+from rope_planning.planning import PlannerConfig, TrialSpec, run_trial
 from rope_planning.planning.kinematic_models import kinematic_models
 from rope_planning.scenes import Scene
 
@@ -26,8 +26,8 @@ def kinematic_trial(task_name: str, scene_path: str, method: str, budget_s: floa
     scene = Scene.load(scene_path)
     task = scene.make_task()
     config = PlannerConfig(budget_kind="extensions", attempt_extensions=3000, trial_extensions=9000)
-    return run_trial(task, scene, method, kinematic_models(task), budget_s=budget_s, seed=seed, config=config,
-                     scene_file=scene_path).to_dict()
+    return run_trial(task, scene, TrialSpec(method, budget_s=budget_s, seed=seed, config=config),
+                     kinematic_models(task), scene_file=scene_path).to_dict()
 
 
 @pytest.fixture(scope="module")

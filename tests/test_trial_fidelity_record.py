@@ -7,7 +7,7 @@ import pytest
 
 from rope_planning.benchmark.plan_fidelity import attempt_state_errors
 from rope_planning.geometry.obstacles import Obstacle
-from rope_planning.planning import PlannerConfig, TrialTrace, run_trial
+from rope_planning.planning import PlannerConfig, TrialSpec, TrialTrace, run_trial
 from rope_planning.planning.kinematic_models import kinematic_models
 from rope_planning.scenes import Scene, generate_scene
 from rope_planning.sim.rope_env import RopeEnv
@@ -36,7 +36,8 @@ def test_trial_records_states_after_attempts_and_contacts_per_action():
     task = make_task("dragging")
     scene = generate_scene(task, "cluttered", 1)
     trace = TrialTrace()
-    record = run_trial(task, scene, "no-classifier", kinematic_models(task), seed=3, config=COUNTED, trace=trace)
+    record = run_trial(task, scene, TrialSpec("no-classifier", seed=3, config=COUNTED), kinematic_models(task),
+                       trace=trace)
     d = record.to_dict()
     assert d["record_format"] == 2 and d["goal_tolerance"] == task.goal_tolerance
     assert np.allclose(d["goal"], scene.goal)

@@ -33,7 +33,7 @@ import traceback
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from tqdm import tqdm
@@ -41,10 +41,15 @@ from tqdm import tqdm
 from rope_planning.benchmark.run_header import RUN_MANIFEST, merge_header, write_header  # noqa: F401 (re-exported)
 from rope_planning.benchmark.run_header import now as _now
 from rope_planning.benchmark.suites import Suite
-from rope_planning.benchmark.trial_functions import TrialFunction, describe_trial_function, trial_budget_clock
+from rope_planning.benchmark.trial_functions import (TrialFunction, describe_trial_function, run_trial_function,
+                                                     trial_budget_clock, trial_planner_config)
 from rope_planning.benchmark.trial_log import TrialLog
 from rope_planning.errors import RopePlanningError
-from rope_planning.parallel import WorkerDied, imap_unordered
+from rope_planning.parallel import BackendConfig, WorkerDied
+
+if TYPE_CHECKING:  # the planner is imported where trials are planned, so `report` starts without it
+    from rope_planning.planning.config import PlannerConfig
+    from rope_planning.planning.trial_spec import TrialSpec
 
 TRIALS_FILE = "trials.jsonl"
 ERRORS_FILE = "errors.jsonl"
@@ -54,20 +59,19 @@ log = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass(frozen=True)
-class TrialSpec:
-    """One trial to run. `scene_json` travels along so a cluster node needs no shared filesystem."""
+class TrialJob:
+    """One trial to run: its scene (`scene_json` travels along so a cluster node needs no shared
+    filesystem) and its `TrialSpec` (method, budget, the scene's trial seed, the run's planner config)."""
 
     task: str
     scene_id: str
     scene_path: str
     scene_json: str
-    method: str
-    budget_s: float
-    seed: int
+    spec: TrialSpec
 
     @property
     def key(self) -> tuple[str, str]:
-        return self.scene_id, self.method
+        return self.scene_id, self.spec.method
 
 
 @dataclasses.dataclass
@@ -85,28 +89,23 @@ def trial_seed(seed: int, scene_index: int) -> int:
     return int(np.random.SeedSequence([seed, scene_index]).generate_state(1)[0] & 0x7FFFFFFF)
 
 
-def plan_trials(
-    suite: Suite, methods: Sequence[str], budget_s: float, seed: int, max_scenes: int | None = None
-) -> list[TrialSpec]:
-    """All (scene, method) trials, scene-major, so a partial run covers whole scenes first."""
+def plan_trials(suite: Suite, methods: Sequence[str], budget_s: float, seed: int, max_scenes: int | None = None,
+                config: PlannerConfig | None = None) -> list[TrialJob]:
+    """All (scene, method) trials, scene-major, so a partial run covers whole scenes first; each with
+    the run's `budget_s` and `config` and the scene's `trial_seed`."""
+    from rope_planning.planning.config import PlannerConfig
+    from rope_planning.planning.trial_spec import TrialSpec
+
     n = len(suite) if max_scenes is None else min(max_scenes, len(suite))
-    specs = []
+    config = config or PlannerConfig()
+    jobs = []
     for i in range(n):
         path = suite.scene_files[i]
         text = path.read_text()
         for method in methods:
-            specs.append(
-                TrialSpec(
-                    task=suite.task,
-                    scene_id=suite.scene_ids[i],
-                    scene_path=str(path.resolve()),
-                    scene_json=text,
-                    method=method,
-                    budget_s=float(budget_s),
-                    seed=trial_seed(seed, i),
-                )
-            )
-    return specs
+            jobs.append(TrialJob(task=suite.task, scene_id=suite.scene_ids[i], scene_path=str(path.resolve()),
+                                 scene_json=text, spec=TrialSpec(method, float(budget_s), trial_seed(seed, i), config)))
+    return jobs
 
 
 def _jsonable(value: Any) -> Any:
@@ -123,15 +122,15 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def _note_running(running_dir: str | None, spec: TrialSpec) -> Path | None:
+def _note_running(running_dir: str | None, job: TrialJob) -> Path | None:
     """Worker side: leave `<running_dir>/<pid>.json` naming the trial (skipped where the folder is not
     reachable, e.g. on another cluster node)."""
     if not running_dir or not os.path.isdir(running_dir):
         return None
     note = Path(running_dir) / f"{os.getpid()}.json"
     try:
-        note.write_text(json.dumps({"scene": spec.scene_id, "method": spec.method, "seed": spec.seed,
-                                    "scene_path": spec.scene_path, "started": _now()}))
+        note.write_text(json.dumps({"scene": job.scene_id, "method": job.spec.method, "seed": job.spec.seed,
+                                    "scene_path": job.scene_path, "started": _now()}))
     except OSError:
         return None
     return note
@@ -140,28 +139,28 @@ def _note_running(running_dir: str | None, spec: TrialSpec) -> Path | None:
 def execute_trial(job: tuple[Any, ...]) -> dict[str, Any]:
     """Worker side: run one trial; never raises, so one bad trial cannot stop the others.
 
-    `job`: (trial function, TrialSpec[, folder for the running note]). The note is removed when the
+    `job`: (trial function, TrialJob[, folder for the running note]). The note is removed when the
     trial returns or raises; a process that dies leaves it behind, naming the trial."""
-    fn, spec = job[:2]
-    note = _note_running(job[2] if len(job) > 2 else None, spec)
+    fn, trial = job[:2]
+    note = _note_running(job[2] if len(job) > 2 else None, trial)
     try:
-        return _execute(fn, spec)
+        return _execute(fn, trial)
     finally:
         if note is not None:
             note.unlink(missing_ok=True)
 
 
-def _execute(fn: TrialFunction, spec: TrialSpec) -> dict[str, Any]:
-    scene_path = spec.scene_path
+def _execute(fn: TrialFunction, job: TrialJob) -> dict[str, Any]:
+    scene_path = job.scene_path
     if not Path(scene_path).exists():  # a cluster node without the suite folder
         import tempfile
 
-        scene_path = os.path.join(tempfile.mkdtemp(prefix="rope_scene_"), f"{spec.scene_id}.json")
-        Path(scene_path).write_text(spec.scene_json)
+        scene_path = os.path.join(tempfile.mkdtemp(prefix="rope_scene_"), f"{job.scene_id}.json")
+        Path(scene_path).write_text(job.scene_json)
     where = f"{socket.gethostname()}:{os.getpid()}"
     t0 = time.perf_counter()
     try:
-        record = _jsonable(fn(spec.task, scene_path, spec.method, spec.budget_s, spec.seed))
+        record = _jsonable(run_trial_function(fn, job.task, scene_path, job.spec))
         json.dumps(record)
     except Exception as e:  # noqa: BLE001 - reported per trial, the run goes on
         return {
@@ -228,17 +227,17 @@ def run_benchmark(
     trial_function_name: str,
     budget_s: float = 180.0,
     seed: int = 0,
-    workers: int = 1,
-    backend: str = "local",
-    address: str | None = None,
+    backend: BackendConfig | None = None,
     max_scenes: int | None = None,
     progress: bool = True,
-    fresh_process: bool = False,
 ) -> RunSummary:
     """Run the missing trials of (suite x methods) into `out`; see the module docstring.
 
-    `fresh_process`: each trial in a new worker process (see `rope_planning.parallel`).
+    Every trial is a `TrialSpec`: the method, `budget_s`, the scene's seed (`trial_seed(seed, i)`) and
+    the trial function's planner config (`trial_planner_config`). `backend`: where the trials run
+    (default: in this process); its `fresh_process` runs each in a new worker process.
     """
+    backend = backend or BackendConfig()
     if not methods:
         raise RopePlanningError("no methods given")
     if len(set(methods)) != len(methods):
@@ -248,14 +247,14 @@ def run_benchmark(
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RopePlanningError(f"--out {out} is a file; a benchmark run needs a directory")
-    specs = plan_trials(suite, methods, budget_s, seed, max_scenes)
+    jobs = plan_trials(suite, methods, budget_s, seed, max_scenes, trial_planner_config(trial_fn))
     asked = {
         "task": suite.task,
         "suite": str(suite.path.resolve()),
         "suite_name": suite.name,
         "suite_id": suite.suite_id,
         "methods": list(methods),
-        "n_scenes": len(specs) // len(methods),
+        "n_scenes": len(jobs) // len(methods),
         "budget_s": float(budget_s),
         "budget_clock": trial_budget_clock(trial_fn),
         "seed": seed,
@@ -273,12 +272,12 @@ def run_benchmark(
         running.mkdir(exist_ok=True)
         _report_stale_notes(out, running)
         done = {(e["scene"], e["method"]) for e in log_.read()}
-        todo = [s for s in specs if s.key not in done]
+        todo = [s for s in jobs if s.key not in done]
         session = {
             "started": _now(),
-            "backend": backend,
-            "workers": workers,
-            "fresh_process": fresh_process,
+            "backend": backend.backend,
+            "workers": backend.workers,
+            "fresh_process": backend.fresh_process,
             "host": socket.gethostname(),
             "to_run": len(todo),
             "skipped_scenes": [{"file": f, "error": why} for f, why in suite.skipped],  # failed validation
@@ -288,8 +287,8 @@ def run_benchmark(
         counts = {"finished": 0, "failed": 0, "died": 0}
         deterministic = asked["budget_clock"] == "extensions"  # trial lines without wall time, worker, date
         bar = tqdm(
-            total=len(specs),
-            initial=len(specs) - len(todo),
+            total=len(jobs),
+            initial=len(jobs) - len(todo),
             unit="trial",
             disable=not progress,
             desc=f"{suite.task} benchmark",
@@ -300,16 +299,10 @@ def run_benchmark(
             while pending:
                 handled: set[tuple[str, str]] = set()
                 try:
-                    for (_, spec, _), result in imap_unordered(
-                        execute_trial,
-                        [(trial_fn, s, str(running)) for s in pending],
-                        workers=workers,
-                        backend=backend,
-                        address=address,
-                        fresh_process=fresh_process,
-                    ):
-                        handled.add(spec.key)
-                        _record(spec, result, log_, errors, counts, bar, deterministic)
+                    work = [(trial_fn, s, str(running)) for s in pending]
+                    for (_, job, _), result in backend.imap(execute_trial, work):
+                        handled.add(job.key)
+                        _record(job, result, log_, errors, counts, bar, deterministic)
                     pending = []
                 except WorkerDied as e:
                     dead = _dead_trials(out, running, e, pending, errors, counts)
@@ -323,24 +316,24 @@ def run_benchmark(
             write_header(out, manifest)
     return RunSummary(
         out=out,
-        total=len(specs),
-        already_done=len(specs) - len(todo),
+        total=len(jobs),
+        already_done=len(jobs) - len(todo),
         finished=counts["finished"],
         errors=counts["failed"],
         wall_s=time.perf_counter() - t0,
     )
 
 
-def _entry(spec: TrialSpec, wall_s: float, worker: str) -> dict[str, Any]:
-    return {"scene": spec.scene_id, "method": spec.method, "task": spec.task, "seed": spec.seed,
-            "budget_s": spec.budget_s, "wall_s": round(wall_s, 6), "worker": worker, "finished": _now()}
+def _entry(job: TrialJob, wall_s: float, worker: str) -> dict[str, Any]:
+    return {"scene": job.scene_id, "method": job.spec.method, "task": job.task, "seed": job.spec.seed,
+            "budget_s": job.spec.budget_s, "wall_s": round(wall_s, 6), "worker": worker, "finished": _now()}
 
 
-def _record(spec: TrialSpec, result: dict[str, Any], log_: TrialLog, errors: TrialLog, counts: dict[str, int],
+def _record(job: TrialJob, result: dict[str, Any], log_: TrialLog, errors: TrialLog, counts: dict[str, int],
             bar: Any, deterministic: bool = False) -> None:
     """Append a finished trial to trials.jsonl (`deterministic`: without wall time, worker and date, so
     the line depends on the trial alone) or a failed one to errors.jsonl."""
-    entry = _entry(spec, result["wall_s"], result["worker"])
+    entry = _entry(job, result["wall_s"], result["worker"])
     if result["ok"]:
         if deterministic:
             entry = {k: v for k, v in entry.items() if k not in ("wall_s", "worker", "finished")}
@@ -353,7 +346,7 @@ def _record(spec: TrialSpec, result: dict[str, Any], log_: TrialLog, errors: Tri
         bar.set_postfix(errors=counts["failed"])
 
 
-def _dead_trials(out: Path, running: Path, died: WorkerDied, pending: list[TrialSpec], errors: TrialLog,
+def _dead_trials(out: Path, running: Path, died: WorkerDied, pending: list[TrialJob], errors: TrialLog,
                  counts: dict[str, int]) -> set[tuple[str, str]]:
     """Name (stderr, errors.jsonl) the trials whose worker process died; -> their keys. Refuses to go
     on, in one line, when no trial can be named (the pool would break again on the same trial)."""
@@ -362,16 +355,16 @@ def _dead_trials(out: Path, running: Path, died: WorkerDied, pending: list[Trial
     named: set[tuple[str, str]] = set()
     for pid, code in died.exit_codes.items():
         note = notes.get(pid)
-        spec = by_key.get((note.get("scene"), note.get("method"))) if note else None
-        if spec is None:
+        job = by_key.get((note.get("scene"), note.get("method"))) if note else None
+        if job is None:
             continue
         how = _how_it_died(code)
-        errors.append({**_entry(spec, 0.0, f"{socket.gethostname()}:{pid}"), "worker_died": True, "exit_code": code,
+        errors.append({**_entry(job, 0.0, f"{socket.gethostname()}:{pid}"), "worker_died": True, "exit_code": code,
                        "error": f"worker process died ({how}) while running this trial", "traceback": ""})
         log.warning("rope-planning benchmark: a worker process died (%s) running scene %s (%s), method %s, "
-                    "seed %d; recorded in %s, the run goes on", how, spec.scene_id, spec.scene_path, spec.method,
-                    spec.seed, out / ERRORS_FILE)
-        named.add(spec.key)
+                    "seed %d; recorded in %s, the run goes on", how, job.scene_id, job.scene_path, job.spec.method,
+                    job.spec.seed, out / ERRORS_FILE)
+        named.add(job.key)
         counts["failed"] += 1
         counts["died"] += 1
     if not named:

@@ -5,10 +5,12 @@ A trial function is any picklable callable
 trial record with at least ``final_distance`` (m), ``time_spent`` (s), ``attempts`` and
 ``recoveries`` (lists, or counts), as `rope_planning.planning.TrialRecord.to_dict()` gives. Its
 result must depend only on its arguments, so that a run gives the same records on any worker or
-backend.
+backend. The benchmark hands every worker a `TrialSpec` (`run_trial_function`): a function with a
+``run_spec(task_name, scene_path, spec)`` method takes it whole, any other its method, budget and seed.
 
 - `PlannerTrial`: the real one; imports the planner (and the models) lazily, in the worker, and
-  runs every trial with its resolved `PlannerConfig` (which also names the budget clock).
+  runs every trial with its resolved `PlannerConfig` (which also names the budget clock): the
+  config of the specs the benchmark makes (`trial_planner_config`).
 - `synthetic_trial`: no planning; spends `budget_s` seconds asleep and returns a pseudo-random
   record drawn from (scene, method, seed). For testing the machinery and seeing its parallelism.
 - `noop_trial`: returns at once; measures the benchmark's own overhead.
@@ -23,12 +25,16 @@ import zlib
 from collections.abc import Callable
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from rope_planning.errors import RopePlanningError
 from rope_planning.tasks import task_class
+
+if TYPE_CHECKING:  # imported where used: this module loads without the planner
+    from rope_planning.planning.config import PlannerConfig
+    from rope_planning.planning.trial_spec import TrialSpec
 
 TrialFunction = Callable[[str, str, str, float, int], dict[str, Any]]
 BUILTIN_TRIALS = ("planner", "synthetic", "noop")
@@ -52,10 +58,10 @@ class PlannerTrial:
     """
 
     models_dir: str | None = None
-    config: Any = None  # PlannerConfig | None (typed loosely: this module imports no planner code)
+    config: PlannerConfig | None = None
     device: str = "cpu"  # torch device of the models (models/devices.py); not in the run header
 
-    def planner_config(self) -> Any:
+    def planner_config(self) -> PlannerConfig:
         from rope_planning.planning.config import PlannerConfig
 
         return self.config if self.config is not None else PlannerConfig()
@@ -65,9 +71,15 @@ class PlannerTrial:
         return str(self.planner_config().trial.budget_kind)
 
     def __call__(self, task_name: str, scene_path: str, method: str, budget_s: float, seed: int) -> dict[str, Any]:
+        from rope_planning.planning.trial_spec import TrialSpec
+
+        return self.run_spec(task_name, scene_path, TrialSpec(method, budget_s, seed, self.planner_config()))
+
+    def run_spec(self, task_name: str, scene_path: str, spec: TrialSpec) -> dict[str, Any]:
+        """Run `spec` on the scene file -> its `TrialRecord` dict."""
         import torch
 
-        from rope_planning.planning import run_trial
+        from rope_planning import planning
         from rope_planning.scenes import Scene
 
         torch.set_num_threads(1)
@@ -75,9 +87,7 @@ class PlannerTrial:
         models = _models(task_name, self.models_dir)
         if self.device != "cpu":
             models.to(self.device)  # the worker's cached bundle, moved once (a no-op afterwards)
-        record = run_trial(scene.make_task(), scene, method, models, budget_s=budget_s, seed=seed,
-                           config=self.planner_config(), scene_file=scene_path)
-        return record.to_dict()
+        return planning.run_trial(scene.make_task(), scene, spec, models, scene_file=scene_path).to_dict()
 
     def describe(self, task_name: str) -> dict[str, Any]:
         """What the trials depend on beyond their arguments (the run header keeps it fixed): the full
@@ -138,6 +148,24 @@ def trial_budget_clock(fn: TrialFunction) -> str:
     """What a trial function's budget counts (its `budget_clock`: robot, wall, extensions); "wall" for
     functions without one (`synthetic` sleeps its budget)."""
     return str(getattr(fn, "budget_clock", "wall"))
+
+
+def trial_planner_config(fn: TrialFunction) -> PlannerConfig:
+    """The planner config of the specs a benchmark makes for `fn`: its `planner_config()` (PlannerTrial),
+    else the defaults with `fn`'s budget clock (such functions read only method, budget and seed)."""
+    from rope_planning.planning.config import PlannerConfig
+
+    own = getattr(fn, "planner_config", None)
+    return own() if callable(own) else PlannerConfig(budget_kind=trial_budget_clock(fn))
+
+
+def run_trial_function(fn: TrialFunction, task_name: str, scene_path: str, spec: TrialSpec) -> dict[str, Any]:
+    """Worker side: `fn.run_spec(task_name, scene_path, spec)` where `fn` has one, else
+    `fn(task_name, scene_path, spec.method, spec.budget_s, spec.seed)`."""
+    run_spec = getattr(fn, "run_spec", None)
+    if callable(run_spec):
+        return run_spec(task_name, scene_path, spec)
+    return fn(task_name, scene_path, spec.method, spec.budget_s, spec.seed)
 
 
 def describe_trial_function(fn: TrialFunction, task_name: str) -> dict[str, Any]:

@@ -1,11 +1,12 @@
-"""The execution-backend flags (``--workers --backend --address``) of the commands that run work in
-parallel through `rope_planning.parallel.imap_unordered`; the backend itself knows no CLI names."""
+"""The execution-backend flags (``--workers --backend --address``, and ``--fresh-process`` where a command
+offers it) of the commands that run work in parallel through `rope_planning.parallel.imap_unordered`,
+read into a `BackendConfig`; the backend itself knows no CLI names."""
 
 from __future__ import annotations
 
 import argparse
 
-from rope_planning.parallel import BACKENDS
+from rope_planning.parallel import BACKENDS, BackendConfig
 
 
 def add_backend_arguments(parser: argparse.ArgumentParser, default_workers: int = 1) -> None:
@@ -29,3 +30,10 @@ def add_backend_arguments(parser: argparse.ArgumentParser, default_workers: int 
         help="Ray cluster address (HOST:PORT, or 'auto': the cluster running on this machine); without it, "
         "RAY_ADDRESS, else a private Ray on this machine listening on 127.0.0.1 only",
     )
+
+
+def backend_config(args: argparse.Namespace) -> BackendConfig:
+    """The `BackendConfig` the flags of `add_backend_arguments` (and ``--fresh-process``, if the command
+    has it) ask for."""
+    return BackendConfig(workers=args.workers, backend=args.backend, address=args.address,
+                         fresh_process=bool(getattr(args, "fresh_process", False)))

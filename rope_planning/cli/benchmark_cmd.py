@@ -13,7 +13,7 @@ from rope_planning.models.devices import resolve_device
 from rope_planning.cli.arg_types import nonnegative_int, output_dir, positive_float, positive_int, task_name
 from rope_planning.cli.planner_options import add_config_options, resolve_planner_config
 from rope_planning.errors import RopePlanningError
-from rope_planning.cli.backend_options import add_backend_arguments
+from rope_planning.cli.backend_options import add_backend_arguments, backend_config
 from rope_planning.shipped_files import resolve_suite
 from rope_planning.tasks import task_names
 
@@ -116,12 +116,9 @@ def run(args: argparse.Namespace) -> int:
         trial_function_name=args.trial,
         budget_s=args.budget,
         seed=args.seed,
-        workers=args.workers,
-        backend=args.backend,
-        address=args.address,
+        backend=backend_config(args),
         max_scenes=args.max_scenes,
         progress=not args.quiet,
-        fresh_process=args.fresh_process,
     )
     done = summary.already_done + summary.finished
     print(

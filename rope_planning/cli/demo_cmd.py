@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     for task, scene, path, models in jobs:
         print(f"{task.name}: {path.name}, {len(scene.obstacles)} obstacles, method {args.method}, "
               f"budget {args.budget:.0f} s", flush=True)
-        record = plan_scene(task, scene, str(path), args.method, models, args.budget, args.seed, config,
+        record = plan_scene(task, scene, str(path), plan_cmd.trial_spec(args, config), models,
                             args.out / f"{task.name}_record.json", args.out / f"{task.name}_replay.html", args.quiet)
         results.append(record)
     solved = sum(r.success for r in results)

@@ -21,7 +21,8 @@ from rope_planning.cli.arg_types import (
 from rope_planning.cli.planner_options import add_config_options, resolve_planner_config
 from rope_planning.cli.scene_input import load_scene
 from rope_planning.errors import RopePlanningError
-from rope_planning.planning import PLANNER_NAMES, PlannerConfig, TrialRecord, TrialTrace, method_names, run_trial
+from rope_planning.planning import (PLANNER_NAMES, PlannerConfig, TrialRecord, TrialSpec, TrialTrace, method_names,
+                                    run_trial)
 from rope_planning.models.devices import resolve_device
 from rope_planning.planning.methods import make_method
 from rope_planning.planning.problem_checks import check_problem
@@ -93,6 +94,11 @@ def planner_config(args: argparse.Namespace) -> PlannerConfig:
     return config
 
 
+def trial_spec(args: argparse.Namespace, config: PlannerConfig) -> TrialSpec:
+    """The trial `--method --budget --seed` ask for, with the resolved planner `config`."""
+    return TrialSpec(args.method, args.budget, args.seed, config)
+
+
 def load_models(task: Task, directory: Path | None) -> Any:
     from rope_planning.models import default_models_dir, load_model_bundle
 
@@ -122,16 +128,14 @@ def replay_html(task: Task, scene: Scene, trace: TrialTrace, record: TrialRecord
                      np.concatenate(plans) if plans else None, np.stack(trace.executed_states), info=info)
 
 
-def plan_scene(task: Task, scene: Scene, scene_file: str | None, method: str, models: Any, budget: float,
-               seed: int, config: PlannerConfig, record_path: Path | None, html_path: Path | None,
-               quiet: bool = False) -> TrialRecord:
-    """Run one trial, print progress, write the record and replay where asked."""
+def plan_scene(task: Task, scene: Scene, scene_file: str | None, spec: TrialSpec, models: Any,
+               record_path: Path | None, html_path: Path | None, quiet: bool = False) -> TrialRecord:
+    """Run the trial `spec` asks for, print progress, write the record and replay where asked."""
     trace = TrialTrace() if html_path else None
-    record = run_trial(task, scene, method, models, budget_s=budget, seed=seed, config=config,
-                       progress=None if quiet else (lambda line: print(f"  {line}", flush=True)),
-                       trace=trace, scene_file=scene_file)
+    progress = None if quiet else (lambda line: print(f"  {line}", flush=True))
+    record = run_trial(task, scene, spec, models, progress=progress, trace=trace, scene_file=scene_file)
     verdict = "reached the goal" if record.success else f"stopped ({record.stop_reason})"
-    print(f"{task.name} / {method}: {verdict}: distance {record.initial_distance:.3f} -> "
+    print(f"{task.name} / {spec.method}: {verdict}: distance {record.initial_distance:.3f} -> "
           f"{record.final_distance:.3f} m, {record.n_attempts} attempts, {record.n_recoveries} recoveries, "
           f"{spent_text(record)}", flush=True)
     if record_path:
@@ -165,6 +169,5 @@ def run(args: argparse.Namespace) -> int:
     if device != "cpu":
         models.to(device)
     make_method(args.method).check_models(models, task)
-    plan_scene(task, scene, str(args.scene), args.method, models, args.budget, args.seed, config,
-               args.record, args.html, args.quiet)
+    plan_scene(task, scene, str(args.scene), trial_spec(args, config), models, args.record, args.html, args.quiet)
     return 0

@@ -49,7 +49,7 @@ class BatchedRrtPlanner(GatedSearch):
 
     def __init__(self, task: Task, obstacles: list[Obstacle], goal: np.ndarray, dynamics: DynamicsModel,
                  gate: TransitionGate, config: SearchConfig, clearance: ClearanceMap | None = None):
-        super().__init__(task, obstacles, goal, dynamics, gate, config, clearance, 1)
+        super().__init__(task, obstacles, goal, dynamics, gate, config, clearance)  # config: one candidate
         self.goal_dims = goal_dims(task)
         self.heartbeat: Callable[[str], None] | None = None  # as OmplPlanner.heartbeat
 

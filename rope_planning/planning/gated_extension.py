@@ -19,16 +19,27 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.models.fast_inference import fast_dynamics
 from rope_planning.models.interfaces import DynamicsModel
 from rope_planning.planning.batched_validity import check_many
 from rope_planning.planning.clearance_map import ClearanceMap
+from rope_planning.planning.config_parts import SearchConfig
 from rope_planning.planning.transition_gates import TransitionGate
 from rope_planning.tasks.base import Task
 
 
 ACCEPTED, REJECTED, INVALID = 0, 1, 2  # outcomes of one row of `GatedExtender.extend_batch`
+
+
+def state_bounds(task: Task, rope_margin: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Planner state bounds ([S], [S], m): grippers in the workspace, rope points within
+    `rope_margin` (default: the rope length) of it."""
+    lo, hi = task.workspace
+    margin = task.rope.length if rope_margin is None else rope_margin
+    g, n = task.n_grippers, task.n_points
+    low = np.concatenate([np.tile(lo, g), np.tile(lo - margin, n)])
+    high = np.concatenate([np.tile(hi, g), np.tile(hi + margin, n)])
+    return low, high
 
 
 @dataclass
@@ -48,21 +59,22 @@ class ExtensionStats:
 
 
 class GatedExtender:
-    """Batched, gated one-step extension from a tree state. Shapes: S = task.state_dim, A = action_dim."""
+    """Batched, gated one-step extension from a tree state. Shapes: S = task.state_dim, A = action_dim.
+
+    From `config`: k = `candidates_per_extension`, the "not progressing" limit
+    `max_consecutive_rejections` and the state bounds (`state_bounds` with `rope_bounds_margin`); the
+    obstacles are the clearance map's."""
 
     def __init__(self, task: Task, dynamics: DynamicsModel, gate: TransitionGate, clearance: ClearanceMap,
-                 obstacles: list[Obstacle], state_low: np.ndarray, state_high: np.ndarray,
-                 candidates: int = 1, max_consecutive_rejections: int = 32,
-                 rng: np.random.Generator | None = None, fast: bool = True):
+                 config: SearchConfig, rng: np.random.Generator | None = None, fast: bool = True):
         self.task = task
         self.dynamics = fast_dynamics(dynamics) if fast else dynamics
         self.gate = gate
         self.clearance = clearance
-        self.obstacles = list(obstacles)
-        self.state_low = np.asarray(state_low, dtype=float)
-        self.state_high = np.asarray(state_high, dtype=float)
-        self.candidates = candidates
-        self.max_consecutive_rejections = max_consecutive_rejections
+        self.obstacles = clearance.obstacles
+        self.state_low, self.state_high = state_bounds(task, config.rope_bounds_margin)
+        self.candidates = config.candidates_per_extension
+        self.max_consecutive_rejections = config.max_consecutive_rejections
         self.rng = rng or np.random.default_rng(0)
         self.stats = ExtensionStats()
 

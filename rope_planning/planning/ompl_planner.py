@@ -31,7 +31,7 @@ from rope_planning.geometry.obstacles import Obstacle  # noqa: E402
 from rope_planning.models.interfaces import DynamicsModel  # noqa: E402
 from rope_planning.planning.clearance_map import ClearanceMap  # noqa: E402
 from rope_planning.planning.config_parts import SearchConfig  # noqa: E402
-from rope_planning.planning.gated_extension import GatedExtender  # noqa: E402
+from rope_planning.planning.gated_extension import GatedExtender, state_bounds  # noqa: E402, F401 (re-exported)
 from rope_planning.planning.ompl_state_io import StateIO  # noqa: E402
 from rope_planning.planning.plan_result import PlanResult, sample_tree_edges  # noqa: E402
 from rope_planning.planning.transition_gates import TransitionGate  # noqa: E402
@@ -54,17 +54,6 @@ def seed_ompl(seed: int) -> None:
         ou.RNG.setSeed(int(seed) % (2 ** 31 - 2) + 1)  # OMPL refuses seed 0
     finally:
         ou.setLogLevel(level)
-
-
-def state_bounds(task: Task, rope_margin: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Planner state bounds ([S], [S], m): grippers in the workspace, rope points within
-    `rope_margin` (default: the rope length) of it."""
-    lo, hi = task.workspace
-    margin = task.rope.length if rope_margin is None else rope_margin
-    g, n = task.n_grippers, task.n_points
-    low = np.concatenate([np.tile(lo, g), np.tile(lo - margin, n)])
-    high = np.concatenate([np.tile(hi, g), np.tile(hi + margin, n)])
-    return low, high
 
 
 def ompl_spaces(task: Task, low: np.ndarray, high: np.ndarray
@@ -131,23 +120,21 @@ def goal_dims(task: Task) -> list[int]:
 
 class GatedSearch:
     """What every gated tree search of one scene holds: the task, goal, model, state bounds, the
-    weighted distance's scale, the gripper clearance map and the gated extender (`candidates` controls
-    per extension)."""
+    weighted distance's scale, the gripper clearance map and the gated extender."""
 
     def __init__(self, task: Task, obstacles: list[Obstacle], goal: np.ndarray, dynamics: DynamicsModel,
-                 gate: TransitionGate, config: SearchConfig, clearance: ClearanceMap | None, candidates: int):
+                 gate: TransitionGate, config: SearchConfig, clearance: ClearanceMap | None):
         self.task = task
         self.obstacles = list(obstacles)
         self.goal = np.asarray(goal, dtype=float)
         self.dynamics = dynamics
         self.config = config
         self.rng = np.random.default_rng(0)  # replaced by one made from the seed in each `plan`
-        self.low, self.high = state_bounds(task, config.rope_bounds_margin)
         g = 3 * task.n_grippers
         self.scale = np.concatenate([np.ones(g), np.full(task.state_dim - g, config.rope_weight)])
         self.clearance = clearance or ClearanceMap(task, obstacles, config.clearance_resolution)
-        self.extender = GatedExtender(task, dynamics, gate, self.clearance, obstacles, self.low, self.high,
-                                      candidates, config.max_consecutive_rejections, self.rng)
+        self.extender = GatedExtender(task, dynamics, gate, self.clearance, config, self.rng)
+        self.low, self.high = self.extender.state_low, self.extender.state_high
 
 
 class OmplPlanner(GatedSearch):
@@ -158,7 +145,7 @@ class OmplPlanner(GatedSearch):
         if config.planner not in PLANNERS:
             raise RopePlanningError(f"planner {config.planner} is not an OMPL planner (batched_rrt: "
                                     f"planning.batched_rrt.BatchedRrtPlanner)")
-        super().__init__(task, obstacles, goal, dynamics, gate, config, clearance, config.candidates_per_extension)
+        super().__init__(task, obstacles, goal, dynamics, gate, config, clearance)
         self.goal_dims = goal_dims(task)
         # Called with a one-line status every HEARTBEAT_S of wall time while an attempt runs (the CLI
         # prints it, so a long attempt is not silent); None: quiet. Never changes the search.

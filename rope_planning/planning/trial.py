@@ -1,7 +1,7 @@
 """One trial: plan, execute open loop in MuJoCo, measure, recover, replan, until success or budget.
 
-`run_trial(task, scene, method, models, budget_s=180, seed=0)` -> `TrialRecord` (JSON via `to_dict`).
-The budget is read from a trial clock (planning/trial_clock.py, `PlannerConfig.budget_kind`):
+`run_trial(task, scene, TrialSpec(method, budget_s=180, seed=0), models)` -> `TrialRecord` (JSON via `to_dict`).
+The budget is read from a trial clock (planning/trial_clock.py, the spec's `config.trial.budget_kind`):
 "robot" (default) counts CPU seconds of planning and recovery scoring plus the nominal duration of
 every executed action, "wall" wall-clock seconds of planning and simulation; the planners' attempt
 limits read the same clock. "extensions" counts the tree extensions of all attempts
@@ -28,11 +28,11 @@ from typing import Any
 import numpy as np
 
 from rope_planning.errors import RopePlanningError
-from rope_planning.planning.config import PlannerConfig
 from rope_planning.planning.config_parts import TrialConfig
 from rope_planning.planning.methods import MethodContext, make_method
 from rope_planning.planning.problem_checks import check_problem
 from rope_planning.planning.trial_clock import TrialClock, make_clock
+from rope_planning.planning.trial_spec import TrialSpec
 from rope_planning.scenes.scene import Scene
 from rope_planning.sim.rope_env import RopeEnv
 from rope_planning.tasks.base import Task
@@ -148,15 +148,14 @@ def attempt_limit(config: TrialConfig, remaining: float) -> float:
     return min(config.attempt_time_s, 0.5 * remaining)
 
 
-def run_trial(task: Task, scene: Scene, method: str, models: Any, budget_s: float = 180.0, seed: int = 0,
-              config: PlannerConfig | None = None, progress: Callable[[str], None] | None = None,
+def run_trial(task: Task, scene: Scene, spec: TrialSpec, models: Any, progress: Callable[[str], None] | None = None,
               trace: TrialTrace | None = None, scene_file: str | None = None,
               clock: TrialClock | None = None) -> TrialRecord:
-    """Plan and execute `scene` with `method` and `models` (a bundle with .dynamics, .classifier,
-    .recovery, .full_dynamics). `clock`: what the budget counts (default: a fresh one of
-    `config.trial.budget_kind`, started now; its kind must match). Raises RopePlanningError on bad input
-    before any planning."""
-    config = config or PlannerConfig()
+    """Plan and execute `scene` as `spec` asks (method, budget, seed, planner settings) with `models` (a
+    bundle with .dynamics, .classifier, .recovery, .full_dynamics). `clock`: what the budget counts
+    (default: a fresh one of `spec.config.trial.budget_kind`, started now; its kind must match). Raises
+    RopePlanningError on bad input before any planning."""
+    method, budget_s, seed, config = spec.method, spec.budget_s, spec.seed, spec.config
     limits = config.trial
     recipe = make_method(method)
     check_problem(task, scene)
