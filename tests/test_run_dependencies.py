@@ -6,6 +6,7 @@ import pytest
 import torch
 import yaml
 
+from rope_planning.cli.error_advice import cli_message
 from rope_planning.errors import RopePlanningError
 from rope_planning.learning.run_paths import dependency, recorded_checksum
 from rope_planning.models.config import load_config
@@ -45,7 +46,7 @@ def test_a_changed_run_is_refused_with_both_checksums(tmp_path):
     run = _run(tmp_path, {"dynamics": str(tmp_path / "dyn"), "dynamics_sha256": trained.checksum})
     with pytest.raises(RopePlanningError) as e:
         dependency(run, "dynamics", None)
-    msg = str(e.value)
+    msg = cli_message(e.value)  # the line the CLI prints: the facts, then the flag that resolves them
     assert "holds another model" in msg and "\n" not in msg and msg.endswith("pass --dynamics RUN")
     assert other.checksum[:12] in msg and trained.checksum[:12] in msg
 
@@ -54,8 +55,9 @@ def test_a_missing_run_is_refused_and_no_sibling_is_guessed(tmp_path):
     trained = _dynamics(0)
     trained.save(tmp_path / "dynamics")  # a sibling of the run, holding the very model: not looked at
     run = _run(tmp_path, {"dynamics": str(tmp_path / "gone"), "dynamics_sha256": trained.checksum})
-    with pytest.raises(RopePlanningError, match=r"the dynamics run .*gone that .* is missing: pass --dynamics RUN"):
+    with pytest.raises(RopePlanningError, match=r"the dynamics run .*gone that .* is missing") as e:
         dependency(run, "dynamics", None)
+    assert cli_message(e.value).endswith("is missing: pass --dynamics RUN")
     bare = tmp_path / "bare"
     bare.mkdir()
     with pytest.raises(RopePlanningError, match="does not name the classifier run"):

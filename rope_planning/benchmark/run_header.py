@@ -17,7 +17,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from rope_planning.errors import RopePlanningError
+from rope_planning.errors import OutputFolderError
 from rope_planning.version import __version__
 
 RUN_FORMAT = 3  # 2: trial_config and package_version are fixed settings; 3: budget_clock
@@ -62,24 +62,23 @@ def merge_header(out: Path, asked: dict[str, Any], result_files: tuple[str, ...]
     asked = {"format": RUN_FORMAT, **asked, "package_version": __version__}
     if not path.exists():
         if _has_results(out, result_files):
-            raise RopePlanningError(f"{out} holds trials but no run header ({RUN_MANIFEST}), so what they were "
-                                    "run with is unknown; use a new --out")
+            raise OutputFolderError(f"{out} holds trials but no run header ({RUN_MANIFEST}), so what they were "
+                                    "run with is unknown", out, "new")
         return {**asked, "created": now(), "sessions": []}
     try:
         old = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise RopePlanningError(f"{path}: unreadable run header ({e}); use a new --out") from None
+        raise OutputFolderError(f"{path}: unreadable run header ({e})", path, "new") from None
     if not isinstance(old, dict) or not isinstance(old.get("methods"), list) or \
             not isinstance(old.get("sessions"), list) or not isinstance(old.get("n_scenes"), int):
-        raise RopePlanningError(f"{path}: not a benchmark run header (methods, n_scenes, sessions); use a new --out")
+        raise OutputFolderError(f"{path}: not a benchmark run header (methods, n_scenes, sessions)", path, "new")
     for key in FIXED_SETTINGS:
         if key not in old:
-            raise RopePlanningError(f"{out} holds a run whose header has no {key} (written by an older version); "
-                                    "its trials cannot be checked against this run: use a new --out")
+            raise OutputFolderError(f"{out} holds a run whose header has no {key} (written by an older version): "
+                                    "its trials cannot be checked against this run", out, "new")
         diff = _first_difference(old[key], asked[key], key)
         if diff:
-            raise RopePlanningError(f"{out} holds a run with other settings ({diff}); use the same settings "
-                                    "to resume, or a new --out")
+            raise OutputFolderError(f"{out} holds a run with other settings ({diff})", out, "same_or_new")
     old["methods"] = old["methods"] + [m for m in asked["methods"] if m not in old["methods"]]
     old["n_scenes"] = max(old["n_scenes"], asked["n_scenes"])
     return old

@@ -44,7 +44,7 @@ from rope_planning.benchmark.suites import Suite
 from rope_planning.benchmark.trial_functions import (TrialFunction, describe_trial_function, run_trial_function,
                                                      trial_budget_clock, trial_planner_config)
 from rope_planning.benchmark.trial_log import TrialLog
-from rope_planning.errors import RopePlanningError
+from rope_planning.errors import OutputFolderError, RopePlanningError
 from rope_planning.parallel import BackendConfig, WorkerDied
 
 if TYPE_CHECKING:  # the planner is imported where trials are planned, so `report` starts without it
@@ -212,7 +212,7 @@ def _clear_notes(running: Path) -> None:
 
 def _report_stale_notes(out: Path, running: Path) -> None:
     """Notes left by an earlier session that ended abruptly (killed, or a trial that crashed the
-    command itself with --workers 1): say which trials were running, then start clean."""
+    command itself with one worker): say which trials were running, then start clean."""
     for note in _read_notes(running).values():
         log.warning("%s: the previous session ended while running scene %s (%s) method %s seed %s; it runs again",
                     out, note.get("scene"), note.get("scene_path"), note.get("method"), note.get("seed"))
@@ -246,7 +246,7 @@ def run_benchmark(
         raise RopePlanningError(f"budget must be a finite number of seconds >= 0, got {budget_s}")
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise RopePlanningError(f"--out {out} is a file; a benchmark run needs a directory")
+        raise OutputFolderError(f"{out} is a file; a benchmark run needs a directory", out, "directory")
     jobs = plan_trials(suite, methods, budget_s, seed, max_scenes, trial_planner_config(trial_fn))
     asked = {
         "task": suite.task,

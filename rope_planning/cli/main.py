@@ -18,6 +18,7 @@ import traceback
 from typing import NoReturn
 
 from rope_planning.cli.termination import Terminated, sigterm_stops
+from rope_planning.cli.error_advice import cli_message
 from rope_planning.errors import RopePlanningError
 from rope_planning.version import __version__
 
@@ -99,7 +100,7 @@ def _quiet_exit(code: int) -> NoReturn:
 def user_error_message(e: BaseException) -> str | None:
     """The one-line message of an exception that is the user's to fix, or None for a bug."""
     if isinstance(e, RopePlanningError):
-        return str(e)
+        return cli_message(e)
     if isinstance(e, OSError) and e.errno in USER_ERRNOS:
         where = ": ".join(str(f) for f in (e.filename, e.filename2) if f is not None)
         return f"{e.strerror or e}" + (f": {where}" if where else "")

@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from rope_planning.data.dataset_format import (FORMAT_NAME, FORMAT_VERSION, DatasetError, read_manifest,
-                                               write_chunk, write_manifest)
+from rope_planning.data.dataset_format import (FORMAT_NAME, FORMAT_VERSION, DatasetError, DatasetFolderError,
+                                               DatasetShrinkError, read_manifest, write_chunk, write_manifest)
 from rope_planning.scenes import SCENE_KINDS, generate_scene
 from rope_planning.tasks.feasibility import sample_valid_action
 from rope_planning.sim.mjcf_builder import build_mjcf
@@ -120,17 +120,16 @@ def _resume_manifest(out: Path, fresh: dict[str, Any]) -> dict[str, Any]:
     fresh collection of the larger size would); else a clear error."""
     old = read_manifest(out)
     if old["task_config"] != fresh["task_config"]:
-        raise DatasetError(f"{out} already holds a different dataset (task_config differs); "
-                           "choose another --out or delete it")
+        raise DatasetFolderError(f"{out} already holds a different dataset (task_config differs)", out,
+                                 "another_or_delete")
     old_gen = {k: v for k, v in old["generator"].items() if k != "trajectories"}
     new_gen = {k: v for k, v in fresh["generator"].items() if k != "trajectories"}
     if old_gen != new_gen:
-        raise DatasetError(f"{out} already holds a different dataset (generator differs); "
-                           "choose another --out or delete it")
+        raise DatasetFolderError(f"{out} already holds a different dataset (generator differs)", out,
+                                 "another_or_delete")
     have, want = old["generator"]["trajectories"], fresh["generator"]["trajectories"]
     if want < have:
-        raise DatasetError(f"{out} holds a dataset of {have} trajectories; --trajectories {want} would shrink it "
-                           "(choose another --out)")
+        raise DatasetShrinkError(out, have, want)
     if want > have and (have % fresh["generator"]["chunk_size"]) != 0:
         raise DatasetError(f"{out}: its {have} trajectories do not fill whole chunks of "
                            f"{fresh['generator']['chunk_size']}; it cannot grow")

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from rope_planning.errors import RopePlanningError
+from rope_planning.errors import OutputFolderError, RopePlanningError
 
 FORMAT_NAME = "rope_planning.dataset"
 FORMAT_VERSION = 1
@@ -31,6 +31,18 @@ CHUNK_ARRAYS = ("states", "actions", "index", "attempts", "scenes")
 
 class DatasetError(RopePlanningError):
     """A dataset directory that is missing, corrupt or inconsistent."""
+
+
+class DatasetFolderError(DatasetError, OutputFolderError):
+    """A dataset folder that holds another dataset than the one asked for (`path`, `remedy`)."""
+
+
+class DatasetShrinkError(DatasetFolderError):
+    """Collecting `want` trajectories into `path`, which holds `have` > `want` of the same dataset."""
+
+    def __init__(self, path: str | Path, have: int, want: int):
+        super().__init__(f"{path} holds a dataset of {have} trajectories; {want} would shrink it", path, "another")
+        self.have, self.want = have, want
 
 
 def chunk_name(chunk_id: int) -> str:

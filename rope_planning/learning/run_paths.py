@@ -8,7 +8,7 @@ from typing import Any
 
 import yaml
 
-from rope_planning.errors import RopePlanningError
+from rope_planning.errors import OutputFolderError, RopePlanningError
 from rope_planning.models.checkpoint_files import checkpoint_path
 
 
@@ -25,6 +25,15 @@ def run_info(run: str | Path) -> dict[str, Any]:
     return yaml.safe_load(f.read_text()) if f.is_file() else {}
 
 
+class DependencyRunError(RopePlanningError):
+    """The `name` run ("dynamics", "classifier") a run was trained against cannot be found as recorded;
+    giving that run explicitly resolves it."""
+
+    def __init__(self, message: str, name: str):
+        super().__init__(message)
+        self.name = name
+
+
 def dependency(run: str | Path, name: str, explicit: Path | None) -> Path:
     """The `name` run ("dynamics", "classifier") that `run` was trained against: `explicit` when
     given, else the run its config.yaml names (`name`: path), which must hold the checkpoint whose
@@ -35,17 +44,16 @@ def dependency(run: str | Path, name: str, explicit: Path | None) -> Path:
     info = run_info(run)
     recorded, want = info.get(name), info.get(f"{name}_sha256")
     if not recorded or not want:
-        raise RopePlanningError(f"{run} does not name the {name} run it was trained against (its config.yaml "
-                                f"has no {name!r} and {name}_sha256): pass --{name} RUN")
+        raise DependencyRunError(f"{run} does not name the {name} run it was trained against (its config.yaml "
+                                 f"has no {name!r} and {name}_sha256)", name)
     named = Path(recorded)
     try:
         found = recorded_checksum(named)
     except RopePlanningError:
-        raise RopePlanningError(f"the {name} run {named} that {run} was trained against is missing: pass "
-                                f"--{name} RUN") from None
+        raise DependencyRunError(f"the {name} run {named} that {run} was trained against is missing", name) from None
     if found != want:
-        raise RopePlanningError(f"the {name} run {named} holds another model (sha256 {str(found)[:12]}, {run} was "
-                                f"trained against {str(want)[:12]}): pass --{name} RUN")
+        raise DependencyRunError(f"the {name} run {named} holds another model (sha256 {str(found)[:12]}, {run} was "
+                                 f"trained against {str(want)[:12]})", name)
     return named
 
 
@@ -78,18 +86,19 @@ def _first_difference(a: Any, b: Any, key: str) -> str | None:
 
 
 def claim_run_dir(out: str | Path, identity: dict[str, Any], overwrite: bool = False) -> str:
-    """Decide what `train --out OUT` may do with OUT, before any training:
+    """Decide what a training run may do with its folder OUT, before any training:
 
     - "new": OUT is absent or empty;
     - "overwrite": `overwrite` was given; the old run's files are removed now;
     - "finished": OUT holds this same run (see `run_identity`) with its checkpoint: nothing to do;
     - "restart": OUT holds this same run without a checkpoint (killed while training): train again.
 
-    Anything else non-empty (another run, or a folder that is no run) is refused with one line.
+    Anything else non-empty (another run, or a folder that is no run) is refused with one line
+    (`OutputFolderError`).
     """
     run = Path(out)
     if run.exists() and not run.is_dir():
-        raise RopePlanningError(f"--out {run} is a file; a training run needs a directory")
+        raise OutputFolderError(f"{run} is a file; a training run needs a directory", run, "directory")
     if not run.exists() or not any(run.iterdir()):
         return "new"
     if overwrite:
@@ -98,20 +107,19 @@ def claim_run_dir(out: str | Path, identity: dict[str, Any], overwrite: bool = F
         return "overwrite"
     config_file = run / "config.yaml"
     if not config_file.is_file():
-        raise RopePlanningError(f"{run} is not empty and holds no training run; choose an empty --out or pass "
-                                "--overwrite")
+        raise OutputFolderError(f"{run} is not empty and holds no training run", run, "empty_or_overwrite")
     try:
         info = yaml.safe_load(config_file.read_text()) or {}
     except yaml.YAMLError:
         info = None
     if not isinstance(info, dict):
-        raise RopePlanningError(f"{config_file}: unreadable run config; choose another --out or pass --overwrite")
+        raise OutputFolderError(f"{config_file}: unreadable run config", config_file, "another_or_overwrite")
     recorded = {"kind": (info.get("config") or {}).get("kind") if isinstance(info.get("config"), dict) else None,
                 **{k: info.get(k) for k in identity if k != "kind"}}
     diff = _first_difference(identity, recorded, "")
     if diff:
-        raise RopePlanningError(f"{run} holds another training run ({diff.lstrip('.')}); choose another --out "
-                                "or pass --overwrite")
+        raise OutputFolderError(f"{run} holds another training run ({diff.lstrip('.')})", run,
+                                "another_or_overwrite")
     checkpoint = run / "model.safetensors"
     if checkpoint.is_file():
         from rope_planning.models.checkpoint import read_metadata

@@ -14,6 +14,10 @@ from rope_planning.errors import RopePlanningError
 DEVICE_CHOICES = "cpu, cuda or cuda:N"
 
 
+class NoCudaError(RopePlanningError):
+    """A CUDA device was asked for on a machine without CUDA; the CPU device resolves it."""
+
+
 def resolve_device(name: str) -> str:
     """Check a device name ("cpu", "cuda", "cuda:1") against this machine -> the name; a
     `RopePlanningError` (one line) for an unknown name, no CUDA, or a GPU index out of range."""
@@ -25,8 +29,7 @@ def resolve_device(name: str) -> str:
     import torch
 
     if not torch.cuda.is_available():
-        raise RopePlanningError(f"device {name!r}: CUDA is not available on this machine "
-                                f"(torch {torch.__version__}); use --device cpu")
+        raise NoCudaError(f"device {name!r}: CUDA is not available on this machine (torch {torch.__version__})")
     index = int(name.split(":")[1]) if ":" in name else 0
     if index >= torch.cuda.device_count():
         raise RopePlanningError(f"device {name!r}: this machine has {torch.cuda.device_count()} CUDA device(s)")
