@@ -67,7 +67,7 @@ def test_report_refuses_an_old_trials_file_and_the_migration_rewrites_it(run_dir
 
 def test_report_numbers(run_dir):
     trials, manifest, duplicates = load_trials(run_dir)
-    report = build_report(trials, manifest["methods"])
+    report = build_report(trials, manifest["methods"]).to_dict()
     base, cls = report["methods"]
     assert (base["method"], base["successes"], base["n"]) == ("no-classifier", 3, 10)
     assert (cls["method"], cls["successes"], cls["success_rate"]) == ("classifier", 8, 0.8)

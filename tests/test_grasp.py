@@ -193,7 +193,7 @@ def test_report_counts_drops_per_method_and_a_drop_is_a_failure(tmp_path):
              entry("s0", "b", 0.01, "success"), entry("s1", "b", 0.2, "budget"), entry("s2", "b", 0.03, "success")]
     (tmp_path / "trials.jsonl").write_text("".join(json.dumps(e) + "\n" for e in lines))
     trials, _, _ = load_trials(tmp_path)
-    report = build_report(trials, ["a", "b"], baseline="b")
+    report = build_report(trials, ["a", "b"], baseline="b").to_dict()
     a, b = report["methods"]
     assert (a["drops"], a["successes"], b["drops"], b["successes"]) == (2, 1, 0, 2)
     table = markdown_table(report).splitlines()

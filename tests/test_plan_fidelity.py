@@ -73,7 +73,7 @@ def test_a_plan_predicted_at_003_that_ends_at_008_is_a_miss():
 
 def test_report_figures_per_method_old_and_new_records(run_dir):
     trials, _, _ = load_trials(run_dir)
-    report = build_report(trials, threshold=0.05)
+    report = build_report(trials, threshold=0.05).to_dict()
     fid = {f["method"]: f for f in report["fidelity"]}
     g, u = fid["gated"], fid["ungated"]
     assert (g["executed_plans"], g["predicted_reach"], g["missed"]) == (4, 3, 1)

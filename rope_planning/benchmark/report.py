@@ -1,5 +1,7 @@
 """Summarise a benchmark run: per-method table, paired tests against a baseline, success curves, the
-plan-fidelity figures (benchmark/plan_fidelity.py), time to success and the per-scene table."""
+plan-fidelity figures (benchmark/plan_fidelity.py), time to success and the per-scene table, into a
+`BenchmarkReport` (report_model.py) with the run's header. The renderers here and beside it (tables,
+plots, the HTML page) read its JSON view, `BenchmarkReport.to_dict()`, which is what report.json holds."""
 
 from __future__ import annotations
 
@@ -12,6 +14,8 @@ from typing import Any
 import numpy as np
 
 from rope_planning.benchmark.plan_fidelity import TrialFidelity, summarize_fidelity, trial_fidelity
+from rope_planning.benchmark.report_model import (BenchmarkReport, MethodSummary, RunHeader, SceneTable, SuccessCurve,
+                                                  SuccessTimes)
 from rope_planning.benchmark.runner import RUN_MANIFEST, TRIALS_FILE
 from rope_planning.benchmark.scene_table import scene_table
 from rope_planning.benchmark.statistics import compare_paired, success_curve, wilson_interval
@@ -24,21 +28,6 @@ from rope_planning.tasks.base import Task
 SUCCESS_THRESHOLD = Task.goal_tolerance  # m, the tasks' goal tolerance
 CURVE_THRESHOLDS = np.round(np.linspace(0.0, 0.25, 251), 4)  # m
 DEFAULT_BASELINE = "no-classifier"
-
-
-@dataclasses.dataclass
-class MethodSummary:
-    method: str
-    n: int
-    successes: int
-    success_rate: float
-    ci_low: float  # 95 % Wilson interval of the success rate
-    ci_high: float
-    median_final_distance: float  # m
-    mean_time_s: float
-    mean_attempts: float
-    mean_recoveries: float
-    drops: int = 0  # trials that ended because a gripper lost the rope (stop reason "dropped")
 
 
 @dataclasses.dataclass
@@ -132,14 +121,14 @@ def _nanmean(values: Sequence[float]) -> float:
     return float(np.mean(finite)) if finite else float("nan")
 
 
-def config_lines(manifest: dict[str, Any]) -> list[str]:
-    """The run's budget clock and the resolved planner config it ran with (run.json's
-    `trial_config.planner_config`), as printable lines; [] for runs without one."""
-    config = (manifest.get("trial_config") or {}).get("planner_config")
-    lines = [f"budget clock: {manifest['budget_clock']}"] if manifest.get("budget_clock") else []
-    if isinstance(config, dict):
-        lines.append("planner config: " + ", ".join(f"{k}={json.dumps(v)}" for k, v in config.items()))
-    return lines
+def run_report(path: str | Path, threshold: float = SUCCESS_THRESHOLD,
+               baseline: str = DEFAULT_BASELINE) -> tuple[BenchmarkReport, list[Trial]]:
+    """The report of a run folder (or a trials .jsonl file, with or without a run.json beside it),
+    headed by its run header; and its trials."""
+    trials, manifest, duplicates = load_trials(path)
+    report = build_report(trials, manifest.get("methods", ()), threshold, baseline,
+                          run=RunHeader.from_manifest(path, manifest), duplicates_dropped=duplicates)
+    return report, trials
 
 
 def build_report(
@@ -147,8 +136,11 @@ def build_report(
     method_order: Sequence[str] = (),
     threshold: float = SUCCESS_THRESHOLD,
     baseline: str = DEFAULT_BASELINE,
-) -> dict[str, Any]:
-    """Everything `report` prints, as a JSON-serialisable dict."""
+    run: RunHeader | None = None,
+    duplicates_dropped: int = 0,
+) -> BenchmarkReport:
+    """Everything `report` prints. `run`: the run's header (its `n_scenes` says which methods are
+    incomplete)."""
     if not trials:
         raise RopePlanningError("no finished trials to report")
     by_method: dict[str, list[Trial]] = {}
@@ -167,20 +159,22 @@ def build_report(
                 continue
             dm = np.array([a.final_distance for a, _ in pairs])
             db = np.array([b.final_distance for _, b in pairs])
-            comparisons.append(
-                dataclasses.asdict(compare_paired(m, baseline, dm <= threshold, db <= threshold, dm, db))
-            )
+            comparisons.append(compare_paired(m, baseline, dm <= threshold, db <= threshold, dm, db))
     curves = {m: success_curve([t.final_distance for t in by_method[m]], CURVE_THRESHOLDS).tolist() for m in order}
-    return {
-        "threshold_m": threshold,
-        "baseline": baseline if baseline in by_method else None,
-        "methods": [dataclasses.asdict(s) for s in summaries],
-        "comparisons": comparisons,
-        "curve": {"thresholds_m": CURVE_THRESHOLDS.tolist(), "success": curves},
-        "fidelity": [dataclasses.asdict(_fidelity(m, by_method[m], threshold)) for m in order],
-        "time_to_success": {m: success_times(by_method[m], threshold) for m in order},
-        "scenes": scene_table(trials, order, threshold),
-    }
+    expected = run.n_scenes if run is not None else None
+    return BenchmarkReport(
+        threshold_m=threshold,
+        baseline=baseline if baseline in by_method else None,
+        methods=summaries,
+        comparisons=comparisons,
+        curve=SuccessCurve(CURVE_THRESHOLDS.tolist(), curves),
+        fidelity=[_fidelity(m, by_method[m], threshold) for m in order],
+        time_to_success={m: SuccessTimes(**success_times(by_method[m], threshold)) for m in order},
+        scenes=SceneTable(**scene_table(trials, order, threshold)),
+        run=run,
+        incomplete={s.method: s.n for s in summaries if expected and s.n < expected},
+        duplicates_dropped=duplicates_dropped,
+    )
 
 
 def _fidelity(method: str, trials: Sequence[Trial], threshold: float) -> Any:
@@ -194,7 +188,7 @@ def _p(value: float) -> str:
 
 
 def markdown_table(report: dict[str, Any]) -> str:
-    """The per-method table, one row per method, in GitHub markdown."""
+    """The per-method table of a report's JSON view, one row per method, in GitHub markdown."""
     comps = {c["method"]: c for c in report["comparisons"]}
     base = report["baseline"]
     head = [
@@ -239,7 +233,8 @@ def markdown_table(report: dict[str, Any]) -> str:
 
 
 def plot_success_curves(report: dict[str, Any], path: str | Path, title: str = "") -> None:
-    """Success rate versus goal threshold, one line per method; format from the suffix (.png, .svg)."""
+    """Success rate versus goal threshold, one line per method, from a report's JSON view; format from
+    the suffix (.png, .svg)."""
     import matplotlib
 
     matplotlib.use("Agg")

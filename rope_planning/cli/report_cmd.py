@@ -12,12 +12,11 @@ from rope_planning.benchmark.plan_fidelity import fidelity_table
 from rope_planning.benchmark.report import (
     DEFAULT_BASELINE,
     SUCCESS_THRESHOLD,
-    build_report,
-    config_lines,
-    load_trials,
     markdown_table,
     plot_success_curves,
+    run_report,
 )
+from rope_planning.benchmark.report_model import BenchmarkReport
 from rope_planning.benchmark.scene_table import unsolved_scenes, write_scene_csv
 from rope_planning.benchmark.time_to_success import plot_time_to_success
 from rope_planning.cli.arg_types import output_file, positive_float
@@ -62,40 +61,27 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _run_report(path: Path, args: argparse.Namespace) -> dict:
-    """Print one run's header, table and notes; return its report dict."""
-    trials, manifest, duplicates = load_trials(path)
-    report = build_report(
-        trials, method_order=manifest.get("methods", ()), threshold=args.threshold, baseline=args.baseline
-    )
-    expected = manifest.get("n_scenes")
-    incomplete = {s["method"]: s["n"] for s in report["methods"] if expected and s["n"] < expected}
-    report["run"] = {"path": str(path)} | {
-        k: manifest.get(k)
-        for k in ("task", "suite_name", "suite_id", "budget_s", "budget_clock", "seed", "trial_function", "n_scenes")
-    } | {"planner_config": (manifest.get("trial_config") or {}).get("planner_config")}
-    report["incomplete"] = incomplete
-    report["duplicates_dropped"] = duplicates
-    if manifest:
-        print(
-            f"{manifest['task']} on suite {manifest.get('suite_name')} ({manifest.get('suite_id')}), "
-            f"budget {manifest['budget_s']:g} s, seed {manifest['seed']}, "
-            f"trial function {manifest['trial_function']}"
-        )
-        for line in config_lines(manifest):
+def _run_report(path: Path, args: argparse.Namespace) -> BenchmarkReport:
+    """Print one run's header, table and notes; return its report."""
+    report, trials = run_report(path, threshold=args.threshold, baseline=args.baseline)
+    run, view = report.run, report.to_dict()
+    if run.has_header:
+        print(f"{run.task} on suite {run.suite_name} ({run.suite_id}), budget {run.budget_s:g} s, seed {run.seed}, "
+              f"trial function {run.trial_function}")
+        for line in run.config_lines():
             print(line)
-    print(markdown_table(report))
+    print(markdown_table(view))
     print("\nplan fidelity (executed plans, actions; docs/benchmark.md):")
-    print(fidelity_table(report))
-    unsolved = unsolved_scenes(report["scenes"])
+    print(fidelity_table(view))
+    unsolved = unsolved_scenes(view["scenes"])
     if unsolved:
-        print(f"scenes no method solved ({len(unsolved)} of {len(report['scenes']['rows'])}): {', '.join(unsolved)}")
-    if not report["baseline"]:
+        print(f"scenes no method solved ({len(unsolved)} of {len(report.scenes.rows)}): {', '.join(unsolved)}")
+    if not report.baseline:
         print(f"(no paired tests: baseline {args.baseline!r} is not in this run)")
-    for method, n in incomplete.items():
-        print(f"note: {method} has {n} of {expected} scenes finished (run incomplete)")
-    if duplicates:
-        print(f"note: {duplicates} duplicate trial(s) ignored (first kept)")
+    for method, n in report.incomplete.items():
+        print(f"note: {method} has {n} of {run.n_scenes} scenes finished (run incomplete)")
+    if report.duplicates_dropped:
+        print(f"note: {report.duplicates_dropped} duplicate trial(s) ignored (first kept)")
     old = sum(t.fidelity is not None and t.fidelity.contacts is None for t in trials)
     if old:
         print(f"note: {old} of {len(trials)} trial records predate record format 2: no contact or overstretch "
@@ -115,30 +101,31 @@ def run(args: argparse.Namespace) -> int:
         if i:
             print()
         reports.append(_run_report(path, args))
-    result: dict = reports[0]
+    views = [r.to_dict() for r in reports]
+    result: dict = views[0]
     if len(reports) > 1:
-        trend = budget_trend(reports)
+        trend = budget_trend(views)
         print(f"\nsuccess (scenes) by budget, {trend['task']}:")
         print(trend_table(trend))
-        result = {"runs": reports, "trend": trend}
+        result = {"runs": views, "trend": trend}
         if args.trend_plot:
             plot_trend(trend, args.trend_plot)
             print(f"wrote {args.trend_plot}")
     if args.json:
         args.json.write_text(json.dumps(result, indent=1) + "\n")
         print(f"wrote {args.json}")
+    run = reports[0].run
     if args.plot:
-        title = f"{reports[0]['run'].get('task') or ''} success versus goal threshold".strip()
-        plot_success_curves(reports[0], args.plot, title=title)
+        title = f"{run.task or ''} success versus goal threshold".strip()
+        plot_success_curves(views[0], args.plot, title=title)
         print(f"wrote {args.plot}")
     if args.time_plot:
-        run = reports[0]["run"]
-        plot_time_to_success(reports[0], args.time_plot, title=f"{run.get('task') or ''} time to success".strip(),
-                             clock=run.get("budget_clock"), budget_s=run.get("budget_s"))
+        plot_time_to_success(views[0], args.time_plot, title=f"{run.task or ''} time to success".strip(),
+                             clock=run.budget_clock, budget_s=run.budget_s)
         print(f"wrote {args.time_plot}")
     if args.scene_csv:
-        write_scene_csv(reports[0]["scenes"], args.scene_csv)
-        print(f"wrote {args.scene_csv} ({len(reports[0]['scenes']['rows'])} scenes)")
+        write_scene_csv(views[0]["scenes"], args.scene_csv)
+        print(f"wrote {args.scene_csv} ({len(reports[0].scenes.rows)} scenes)")
     if args.html or args.csv or args.ompl_log:
         from rope_planning.cli.report_exports import write_exports
 

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from rope_planning.benchmark.report import plot_success_curves
+from rope_planning.benchmark.report_model import BenchmarkReport, RunHeader
 from rope_planning.benchmark.time_to_success import plot_time_to_success
 from rope_planning.benchmark.trial_export import (
     replay_trial,
@@ -33,7 +34,7 @@ def _plot_svg(report: dict[str, Any], title: str, plot: Callable[..., None] = pl
     return text[text.index("<svg"):]  # drop the XML prolog and DOCTYPE: the SVG goes inline
 
 
-def write_exports(path: Path, report: dict[str, Any], html_out: Path | None, csv_out: Path | None,
+def write_exports(path: Path, report: BenchmarkReport, html_out: Path | None, csv_out: Path | None,
                   ompl_out: Path | None, quiet: bool = False) -> None:
     """Write the requested exports of run `path` (whose `report` is already built)."""
     entries, manifest, run_file = run_entries(path)
@@ -65,14 +66,14 @@ def write_exports(path: Path, report: dict[str, Any], html_out: Path | None, csv
                      f"re-simulated final distance differs from the record by {replay.distance_error:.2g} m")
     if entries and not quiet:
         print(file=sys.stderr)
-    run = report.get("run", {})
-    task = run.get("task") or (rows[0]["task"] if rows else "")
-    header = (f"{task} on suite {run.get('suite_name')} ({run.get('suite_id')}), budget {run.get('budget_s')} s, "
-              f"seed {run.get('seed')}, trial function {run.get('trial_function')}; {len(rows)} trials; run {path}")
-    page = report_page(f"rope_planning benchmark: {task} {run.get('suite_name') or ''}".strip(), header, report,
-                       rows, replays, notes, _plot_svg(report, f"{task} success versus goal threshold"),
-                       _plot_svg(report, f"{task} time to success", plot_time_to_success,
-                                 clock=run.get("budget_clock"), budget_s=run.get("budget_s")))
+    run, view = report.run or RunHeader(str(path)), report.to_dict()
+    task = run.task or (rows[0]["task"] if rows else "")
+    header = (f"{task} on suite {run.suite_name} ({run.suite_id}), budget {run.budget_s} s, "
+              f"seed {run.seed}, trial function {run.trial_function}; {len(rows)} trials; run {path}")
+    page = report_page(f"rope_planning benchmark: {task} {run.suite_name or ''}".strip(), header, view,
+                       rows, replays, notes, _plot_svg(view, f"{task} success versus goal threshold"),
+                       _plot_svg(view, f"{task} time to success", plot_time_to_success,
+                                 clock=run.budget_clock, budget_s=run.budget_s))
     html_out.parent.mkdir(parents=True, exist_ok=True)
     html_out.write_text(page, encoding="utf-8")
     shown = sum(r is not None for r in replays)
