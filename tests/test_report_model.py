@@ -34,7 +34,8 @@ def test_json_view_round_trips_with_the_run_header(run_dir):
     assert list(d) == TOP_KEYS and list(d["run"]) == RUN_KEYS
     header = json.loads((run_dir / "run.json").read_text())
     assert report.run.methods == header["methods"] and report.run.suite == header["suite"]
-    assert (report.run.task, report.run.budget_clock, report.run.seed, report.run.n_scenes) == ("dragging", "wall", 5, 4)
+    run = report.run
+    assert (run.task, run.budget_clock, run.seed, run.n_scenes) == ("dragging", "wall", 5, 4)
     assert [s.method for s in report.methods] == ["no-classifier", "classifier"] and len(trials) == 8
     assert report.comparisons and report.comparisons[0].baseline == "no-classifier"
     text = json.dumps(d)
