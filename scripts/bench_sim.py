@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 from rope_planning.data import CollectConfig, collect_dataset
+from rope_planning.parallel import BackendConfig
 from rope_planning.scenes import generate_scene
 from rope_planning.sim import RopeEnv
 from rope_planning.tasks.feasibility import sample_valid_action
@@ -69,7 +70,7 @@ def collection_rate(task_name: str, n_traj: int, steps: int, workers: int) -> di
     with tempfile.TemporaryDirectory() as tmp:
         cfg = CollectConfig("cluttered", n_traj, steps, seed=0, chunk_size=max(1, n_traj // 8))
         t0 = time.perf_counter()
-        collect_dataset(task, cfg, tmp, workers=workers, progress=False)
+        collect_dataset(task, cfg, tmp, BackendConfig(workers=workers), progress=False)
         dt = time.perf_counter() - t0
     return {"task": task_name, "workers": workers, "trajectories": n_traj, "steps": steps,
             "trajectories_per_s": n_traj / dt, "actions_per_s": n_traj * steps / dt}

@@ -14,13 +14,14 @@ from rope_planning.cli.main import main
 from rope_planning.data import CollectConfig, collect_dataset, load_dataset, validate_dataset
 from rope_planning.data import collect as collect_mod
 from rope_planning.data.dataset_format import DatasetError
+from rope_planning.parallel import BackendConfig
 from rope_planning.sim import RopeEnv
 from rope_planning.tasks import make_task
 
 
 def _collect(out, workers=1, **kw):
     cfg = CollectConfig(**({"scenes": "cluttered", "trajectories": 6, "steps": 3, "seed": 7, "chunk_size": 2} | kw))
-    return collect_dataset(make_task("dragging"), cfg, out, workers=workers, progress=False)
+    return collect_dataset(make_task("dragging"), cfg, out, BackendConfig(workers=workers), progress=False)
 
 
 def test_collect_end_to_end_and_worker_independence(tmp_path):

@@ -129,7 +129,7 @@ def test_rope_links_and_cylinders_are_placed_exactly():
 def dataset_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("viz") / "ds"
     cfg = CollectConfig(scenes="cluttered", trajectories=2, steps=3, seed=5, chunk_size=2)
-    collect_dataset(make_task("dragging"), cfg, out, workers=1, progress=False)
+    collect_dataset(make_task("dragging"), cfg, out, progress=False)
     return out
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from rope_planning.cli.arg_types import nonnegative_int, output_dir, positive_int, probability, task_name
 from rope_planning.data import CollectConfig, collect_dataset, load_dataset, validate_dataset
 from rope_planning.data.dataset_format import read_manifest
-from rope_planning.cli.backend_options import add_backend_arguments
+from rope_planning.cli.backend_options import add_backend_arguments, backend_config
 from rope_planning.scenes import SCENE_KINDS
 from rope_planning.tasks import make_task, task_names
 
@@ -50,8 +50,7 @@ def run_collect(args: argparse.Namespace) -> int:
     task = make_task(args.task)
     cfg = CollectConfig(scenes=args.scenes, trajectories=args.trajectories, steps=args.steps, seed=args.seed,
                         chunk_size=args.chunk_size, repeat_prob=args.repeat_prob)
-    manifest = collect_dataset(task, cfg, args.out, workers=args.workers, backend=args.backend,
-                               address=args.address)
+    manifest = collect_dataset(task, cfg, args.out, backend_config(args))
     c = manifest["counts"]
     print(f"wrote {args.out}: {c['trajectories']} trajectories, {c['transitions']} transitions, "
           f"{c['discarded']} discarded as unstable")

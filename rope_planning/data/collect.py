@@ -20,6 +20,7 @@ import numpy as np
 
 from rope_planning.data.dataset_format import (FORMAT_NAME, FORMAT_VERSION, DatasetError, DatasetFolderError,
                                                DatasetShrinkError, read_manifest, write_chunk, write_manifest)
+from rope_planning.parallel import BackendConfig
 from rope_planning.scenes import SCENE_KINDS, generate_scene
 from rope_planning.tasks.feasibility import sample_valid_action
 from rope_planning.sim.mjcf_builder import build_mjcf
@@ -138,10 +139,11 @@ def _resume_manifest(out: Path, fresh: dict[str, Any]) -> dict[str, Any]:
     return old
 
 
-def collect_dataset(task: Task, cfg: CollectConfig, out: str | Path, workers: int = 1,
-                    backend: str = "local", address: str | None = None, progress: bool = True) -> dict[str, Any]:
-    """Collect (or resume collecting) a dataset into `out`; returns the final manifest."""
-    from rope_planning.parallel import imap_unordered
+def collect_dataset(task: Task, cfg: CollectConfig, out: str | Path, backend: BackendConfig | None = None,
+                    progress: bool = True) -> dict[str, Any]:
+    """Collect (or resume collecting) a dataset into `out`, chunks in parallel as `backend` says
+    (default: one local process); returns the final manifest."""
+    backend = backend or BackendConfig()
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -156,8 +158,7 @@ def collect_dataset(task: Task, cfg: CollectConfig, out: str | Path, workers: in
 
     bar = tqdm(total=cfg.trajectories, initial=cfg.trajectories - sum(len(j[3]) for j in jobs),
                unit="traj", desc=f"collect {task.name}/{cfg.scenes}", disable=not progress, file=sys.stderr)
-    for _, (chunk_id, arrays) in imap_unordered(collect_chunk, jobs, workers=workers, backend=backend,
-                                                address=address):
+    for _, (chunk_id, arrays) in backend.imap(collect_chunk, jobs):
         entry = write_chunk(out, chunk_id, arrays)
         manifest["chunks"] = sorted(manifest["chunks"] + [entry], key=lambda c: c["first"])
         n = sum(c["count"] for c in manifest["chunks"])
