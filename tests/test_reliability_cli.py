@@ -263,7 +263,7 @@ def test_sigterm_stops_collect_workers_and_leaves_a_valid_dataset(tmp_path):
 def tiny_dataset(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("tiny") / "ds"
     collect_dataset(make_task("dragging"), CollectConfig(scenes="free", trajectories=4, steps=10, seed=1,
-                                                          chunk_size=4), out, workers=1, progress=False)
+                                                          chunk_size=4), out, progress=False)
     return out
 
 
