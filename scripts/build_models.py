@@ -51,9 +51,11 @@ def markdown_summary(summary: dict) -> str:
     """The figures as the markdown tables of docs/models.md."""
     fig, sec = summary["figures"], summary["seconds"]
     free, clut = summary["datasets"]["free"], summary["datasets"]["cluttered"]
+    collected = "datasets collected before this rebuild; docs/models.md" if summary.get("seconds_note") else \
+        f"collection {sec['collect_free']} s + {sec['collect_cluttered']} s"
     lines = [f"### {summary['task']}", "",
              f"Datasets: {free[0]} free trajectories x {free[1]} steps, {clut[0]} cluttered x {clut[1]} steps "
-             f"(collection {sec['collect_free']} s + {sec['collect_cluttered']} s); every figure below is on held-out "
+             f"({collected}); every figure below is on held-out "
              f"sets of {summary['datasets']['heldout_free'][0]} free / {summary['datasets']['heldout_cluttered'][0]} "
              f"cluttered trajectories collected with other seeds ({summary['seeds']['heldout_free']} / "
              f"{summary['seeds']['heldout_cluttered']}). Shipped checkpoints "
@@ -89,7 +91,8 @@ def markdown_summary(summary: dict) -> str:
     lines += ["", f"Unreliable constrained transitions (held-out, at the task's label threshold): "
                   f"{100 * unreliable:.1f} %."]
     r = fig["recovery"]
-    lines += ["", f"Recovery (train {sec['train_recovery']} s): {r['stuck_states']} held-out stuck states "
+    trained = "train time not recorded" if sec.get("train_recovery") is None else f"train {sec['train_recovery']} s"
+    lines += ["", f"Recovery ({trained}): {r['stuck_states']} held-out stuck states "
                   f"({100 * r['stuck_fraction']:.1f} % of states), {r['evaluated_states']} simulated: escaped in one "
                   f"action {_f(r['escape_rate_network'], 2)} with the network's choice vs "
                   f"{_f(r['escape_rate_random'], 2)} with a random valid action; AUROC of the predicted probability "
@@ -163,7 +166,8 @@ def main() -> int:
     p.add_argument("--recovery-states", type=int, default=200,
                    help="held-out stuck states for the 3-seed recovery comparison")
     p.add_argument("--summary-only", action="store_true",
-                   help="only rewrite figures.md from the figures.json already in --out")
+                   help="only rewrite figures.md (and figures.json's recovery-seed part, from --work) from the "
+                        "figures.json already in --out")
     p.add_argument("--skip-recovery-seeds", action="store_true",
                    help="do not train and compare the recovery network at 3 seeds (the longest step)")
     p.add_argument("--skip-grid", action="store_true", help="do not train the occupancy-grid CNN classifier")
@@ -179,10 +183,14 @@ def main() -> int:
     free_test, clut_test = str(work / "heldout_free"), str(work / "heldout_cluttered")
     if args.heldout_seed in (args.seed, args.seed + 1) or args.heldout_seed + 1 in (args.seed, args.seed + 1):
         p.error("--heldout-seed must differ from the training seeds (--seed and --seed + 1)")
-    if args.summary_only:
+    if args.summary_only:  # figures.json gets the recovery-seed comparison as it now stands in --work
         summary = json.loads((out / "figures.json").read_text())
-        seeds_md = work / "recovery_seeds" / "recovery_seeds.md"
+        seeds = work / "recovery_seeds"
+        seeds_md, seeds_json = seeds / "recovery_seeds.md", seeds / "recovery_seeds.json"
         summary["recovery_seeds_md"] = seeds_md.read_text() if seeds_md.exists() else ""
+        if seeds_json.exists():
+            summary["figures"]["recovery_seeds"] = json.loads(seeds_json.read_text())
+        (out / "figures.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
         (out / "figures.md").write_text(markdown_summary(summary))
         print(markdown_summary(summary))
         return 0
