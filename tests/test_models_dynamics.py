@@ -142,12 +142,18 @@ def test_config_refuses_unknown_keys_and_values():
     assert isinstance(LearnedDynamics(make_task("dual"), load_config("dynamics")).net, DynamicsNet)
 
 
-def test_fast_inference_equals_training_rollout_and_follows_weight_changes(ensemble, free):
+def fast_and_training_forward(model, free):
+    """-> (states, actions, fast samples, their variance, training-forward samples, its log-variances)."""
     s, a = free.states[:, 0], free.actions[:, 0]
-    fast, _ = ensemble.samples(s, a)
+    fast, var = model.samples(s, a)
     with torch.no_grad():
-        slow, _ = rollout_net(ensemble.net, ensemble.frame, torch.from_numpy(s), torch.from_numpy(a)[:, None])
-    np.testing.assert_allclose(fast, slow[:, :, 0].numpy(), atol=1e-5)
+        slow, log_vars = rollout_net(model.net, model.frame, torch.from_numpy(s), torch.from_numpy(a)[:, None])
+    return s, a, fast, var, slow[:, :, 0].numpy(), log_vars
+
+
+def test_fast_inference_equals_training_rollout_and_follows_weight_changes(ensemble, free):
+    s, a, fast, _, slow, _ = fast_and_training_forward(ensemble, free)
+    np.testing.assert_allclose(fast, slow, atol=1e-5)
     with torch.no_grad():
         ensemble.net.mlp.biases[-1].add_(0.5)  # in-place change: the folded weights must be rebuilt
     moved, _ = ensemble.samples(s, a)
@@ -191,11 +197,8 @@ def test_pe_calibration_is_the_maximum_likelihood_scale_on_the_validation_split(
 
 
 def test_pe_fast_samples_equal_the_training_forward_in_means_and_variances(pe, free):
-    s, a = free.states[:, 0], free.actions[:, 0]
-    fast, var = pe.samples(s, a)
-    with torch.no_grad():
-        slow, log_vars = rollout_net(pe.net, pe.frame, torch.from_numpy(s), torch.from_numpy(a)[:, None])
-    np.testing.assert_allclose(fast, slow[:, :, 0].numpy(), atol=1e-5)
+    _, _, fast, var, slow, log_vars = fast_and_training_forward(pe, free)
+    np.testing.assert_allclose(fast, slow, atol=1e-5)
     slow_var = (log_vars[0].exp() * pe.net.out_norm.std ** 2).numpy()
     np.testing.assert_allclose(var, slow_var, rtol=1e-4, atol=1e-12)
     assert var.shape == fast.shape and (var > 0).all()
