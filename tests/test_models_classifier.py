@@ -7,11 +7,11 @@ import torch
 from rope_planning.errors import RopePlanningError
 
 from rope_planning.geometry import Obstacle, scene_sdf
-from rope_planning.learning.classifier_evaluation import evaluate_classifier
+from rope_planning.learning.classifier_evaluation import clearance_figures, evaluate_classifier, true_clearance
 from rope_planning.learning.classifier_training import train_classifier
 from rope_planning.learning.recovery_labels import true_recovery_probability
 from rope_planning.learning.recovery_training import evaluate_recovery, train_recovery
-from rope_planning.learning.reliability_labels import balance, label_transitions, rope_error
+from rope_planning.learning.reliability_labels import LabeledTransitions, balance, label_transitions, rope_error
 from rope_planning.models.classifier import load_classifier
 from rope_planning.models.config import load_config
 from rope_planning.models.fast_classifier import fast_classifier
@@ -131,6 +131,11 @@ def test_classifier_trains_evaluates_and_round_trips(cluttered, median_threshold
     steps = figs["by_window_step"]  # label_horizon=1: every window is one step from the true state
     assert steps["first_step"]["n"] == figs["classifier"]["n"] and steps["chained"]["n"] == 0
     assert steps["first_step"]["classifier_auroc"] == pytest.approx(figs["classifier"]["auroc"])
+    bins = figs["by_clearance"]  # the three clearance bins partition the transitions
+    assert set(bins) == {"contact", "near", "free"}
+    assert sum(b["n"] for b in bins.values()) == figs["classifier"]["n"]
+    assert sum(b["n"] * b["positive_fraction"] for b in bins.values() if b["n"]) == pytest.approx(
+        figs["classifier"]["n"] * figs["classifier"]["positive_fraction"])
 
 
 def test_members_and_log_error_output_train_and_keep_the_twin_exact(cluttered, median_threshold):
@@ -174,3 +179,22 @@ def test_recovery_trains_and_evaluates(tmp_path, collected):
 
 def test_scene_generation_fixture_has_obstacles():
     assert generate_scene(make_task("dragging"), "cluttered", 5).obstacles
+
+
+def test_true_clearance_takes_the_nearer_of_start_and_true_next_and_bins_by_it():
+    task = make_task("dragging")
+    box = Obstacle("box", [0.0, 0.0, 0.1], [0.05, 0.05, 0.1])  # faces at x, y = +-0.05
+    n, s = 3, task.state_dim
+
+    def rope_at(x):  # gripper and every rope point at (x, 0, 0.05)
+        return np.tile([x, 0.0, 0.05], s // 3)
+    start = np.stack([rope_at(0.06), rope_at(0.3), rope_at(0.5)])
+    true_next = np.stack([rope_at(0.5), rope_at(0.12), rope_at(0.5)])
+    obstacles = [[box], [box], []]
+    lt = LabeledTransitions(start, np.zeros((n, task.action_dim)), start, true_next, np.array([0.01, 0.1, 0.01]),
+                            np.array([True, False, True]), np.array([1e-4, 1e-3, 1e-5]), np.arange(n), obstacles,
+                            np.zeros(n, int))
+    np.testing.assert_allclose(true_clearance(task, lt), [0.01, 0.07, 1.0], atol=1e-6)
+    bins = clearance_figures(task, lt, np.array([0.9, 0.2, 0.8]), n_resamples=0)
+    assert [bins[k]["n"] for k in ("contact", "near", "free")] == [1, 1, 1]
+    assert bins["near"]["positive_fraction"] == 0.0 and bins["free"]["median_error_m"] == pytest.approx(0.01)

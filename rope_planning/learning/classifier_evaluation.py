@@ -112,22 +112,51 @@ def bootstrap_figures(labels: np.ndarray, trajectory: np.ndarray, probs: np.ndar
     return out
 
 
-def window_step_figures(lt: LabeledTransitions, probs: np.ndarray, n_resamples: int) -> dict[str, Any]:
-    """AUROC of the classifier and of the disagreement on first steps of windows (from the true
-    state) and on chained steps (from the model's own prediction), with trajectory-bootstrap CIs."""
+CLEARANCE_BINS_M = ((-np.inf, 0.02, "contact"), (0.02, 0.1, "near"), (0.1, np.inf, "free"))
+
+
+def split_figures(lt: LabeledTransitions, probs: np.ndarray, masks: dict[str, np.ndarray],
+                  n_resamples: int) -> dict[str, Any]:
+    """Per named subset [N] bool: size, share reliable, median error (m), AUROC of the classifier and
+    of the disagreement, with trajectory-bootstrap CIs and their paired difference."""
     out: dict[str, Any] = {}
-    for name, mask in (("first_step", lt.step == 0), ("chained", lt.step > 0)):
+    for name, mask in masks.items():
         y = lt.label[mask]
         row: dict[str, Any] = {"n": int(mask.sum()), "positive_fraction": float(np.mean(y)) if mask.any() else np.nan,
+                               "median_error_m": float(np.median(lt.error[mask])) if mask.any() else np.nan,
                                "classifier_auroc": auroc(y, probs[mask]),
                                "disagreement_auroc": auroc(y, -lt.disagreement[mask])}
-        if n_resamples and mask.any():
+        if n_resamples and mask.any() and 0 < y.sum() < len(y):
             boot = TrajectoryBootstrap(y, lt.trajectory[mask], n_resamples)
             c, d = boot.auroc(probs[mask]), boot.auroc(-lt.disagreement[mask])
             row["classifier_auroc_ci"], row["disagreement_auroc_ci"] = interval(c), interval(d)
             row["difference"] = boot.paired(c, d, row["classifier_auroc"] - row["disagreement_auroc"])
         out[name] = row
     return out
+
+
+def window_step_figures(lt: LabeledTransitions, probs: np.ndarray, n_resamples: int) -> dict[str, Any]:
+    """`split_figures` on first steps of windows (from the true state) and on chained steps (from
+    the model's own prediction)."""
+    return split_figures(lt, probs, {"first_step": lt.step == 0, "chained": lt.step > 0}, n_resamples)
+
+
+def true_clearance(task: Any, lt: LabeledTransitions) -> np.ndarray:
+    """[N] m: the least signed distance of the rope's points to the obstacles at the start and at the
+    true next state (1 m where the scene has none): how close the transition really came to contact."""
+    start, end = points(task, lt.states)[:, task.n_grippers:], points(task, lt.true_next)[:, task.n_grippers:]
+    out = np.full(len(lt), 1.0)
+    for i, obs in enumerate(lt.obstacles):
+        if obs:
+            out[i] = min(scene_sdf(start[i], obs).min(), scene_sdf(end[i], obs).min())
+    return out
+
+
+def clearance_figures(task: Any, lt: LabeledTransitions, probs: np.ndarray, n_resamples: int) -> dict[str, Any]:
+    """`split_figures` by the true clearance of the transition (`CLEARANCE_BINS_M`): whether the
+    unreliable transitions are contact or the model's free-space error."""
+    c = true_clearance(task, lt)
+    return split_figures(lt, probs, {name: (c >= lo) & (c < hi) for lo, hi, name in CLEARANCE_BINS_M}, n_resamples)
 
 
 def classifier_probabilities(clf: LearnedClassifier, lt: LabeledTransitions) -> tuple[np.ndarray, np.ndarray]:
@@ -177,6 +206,7 @@ def evaluate_classifier(clf: LearnedClassifier, dynamics: Any, data: Dataset,
     if n_resamples:
         out["bootstrap"] = bootstrap_figures(labels, lt.trajectory, probs, scores, n_resamples)
     out["by_window_step"] = window_step_figures(lt, probs, n_resamples)
+    out["by_clearance"] = clearance_figures(clf.task, lt, probs, n_resamples)
     out["seconds_per_query_batch1"] = query_cost(clf, lt, 1, 300)
     out["seconds_per_query_batch256"] = query_cost(clf, lt, 256, 10)
     twin = fast_classifier(clf)
