@@ -198,3 +198,8 @@ def test_true_clearance_takes_the_nearer_of_start_and_true_next_and_bins_by_it()
     bins = clearance_figures(task, lt, np.array([0.9, 0.2, 0.8]), n_resamples=0)
     assert [bins[k]["n"] for k in ("contact", "near", "free")] == [1, 1, 1]
     assert bins["near"]["positive_fraction"] == 0.0 and bins["free"]["median_error_m"] == pytest.approx(0.01)
+    # p already ranks the one unreliable transition lowest: perfect anywhere changes nothing
+    assert all(b["overall_auroc_if_perfect_here"] == pytest.approx(1.0) for b in bins.values())
+    worse = clearance_figures(task, lt, np.array([0.1, 0.5, 0.8]), n_resamples=0)  # contact ranked below near
+    assert worse["contact"]["overall_auroc_if_perfect_here"] == pytest.approx(1.0)
+    assert worse["free"]["overall_auroc_if_perfect_here"] == pytest.approx(0.5)

@@ -154,9 +154,14 @@ def true_clearance(task: Any, lt: LabeledTransitions) -> np.ndarray:
 
 def clearance_figures(task: Any, lt: LabeledTransitions, probs: np.ndarray, n_resamples: int) -> dict[str, Any]:
     """`split_figures` by the true clearance of the transition (`CLEARANCE_BINS_M`): whether the
-    unreliable transitions are contact or the model's free-space error."""
+    unreliable transitions are contact or the model's free-space error; each bin also gets the
+    AUROC over all transitions had the classifier been perfect on that bin alone."""
     c = true_clearance(task, lt)
-    return split_figures(lt, probs, {name: (c >= lo) & (c < hi) for lo, hi, name in CLEARANCE_BINS_M}, n_resamples)
+    masks = {name: (c >= lo) & (c < hi) for lo, hi, name in CLEARANCE_BINS_M}
+    out = split_figures(lt, probs, masks, n_resamples)
+    for name, mask in masks.items():  # what a perfect classifier on this bin alone would lift the whole to
+        out[name]["overall_auroc_if_perfect_here"] = auroc(lt.label, np.where(mask, lt.label.astype(float), probs))
+    return out
 
 
 def classifier_probabilities(clf: LearnedClassifier, lt: LabeledTransitions) -> tuple[np.ndarray, np.ndarray]:
