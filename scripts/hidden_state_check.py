@@ -1,0 +1,129 @@
+"""How much of a transition's outcome the observed state (positions only) does not determine.
+
+For every step k of every held-out trajectory the recorded actions are replayed in the simulator
+(checked against the recorded states), and the same action is also executed from the recorded
+positions at rest (`RopeEnv.set_state`: same observation, zero velocity). The rope distance between
+the two outcomes is what the unobserved velocity alone moves the next state; it is compared with the
+label threshold (on the steps whose replayed start still matches the record within `--match` m: the
+record holds float32 actions, and that rounding grows in contact-rich stretches), and the rope's
+speed at the start of the step (which no model input shows) is stacked with the classifier's logit
+(5-fold CV grouped by trajectory) to measure what a classifier that saw it could gain on first steps:
+
+    python scripts/hidden_state_check.py data/models/dual/classifier --dynamics data/models/dual/dynamics \\
+        --data runs/models2/dual/heldout_cluttered --json F
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from rope_planning.data import load_dataset
+from rope_planning.errors import RopePlanningError
+from rope_planning.learning.bootstrap import TrajectoryBootstrap, interval
+from rope_planning.learning.classifier_evaluation import classifier_probabilities
+from rope_planning.learning.metrics import auroc
+from rope_planning.learning.reliability_labels import label_transitions, rope_error
+from rope_planning.models import load_classifier, load_dynamics
+from rope_planning.sim.rope_env import RopeEnv
+
+_SPEC = importlib.util.spec_from_file_location("trust_diagnostics", Path(__file__).with_name("trust_diagnostics.py"))
+_diag = importlib.util.module_from_spec(_SPEC)
+_SPEC.loader.exec_module(_diag)
+
+
+def replay(data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """-> (rope distance [n, T] (m) between the recorded outcome and the outcome from rest, max rope
+    speed [n, T] (m/s) of the replay at the start of each step, replay deviation [n, T] (m) from the
+    recorded start of each step)."""
+    n, task, steps = len(data), data.task, data.steps
+    gap, speed, dev = np.zeros((n, steps)), np.zeros((n, steps)), np.zeros((n, steps))
+    for i in range(n):
+        scene = data.scenes[i]
+        env, rest = RopeEnv(task, scene), RopeEnv(task, scene)
+        state, _ = env.reset()
+        rest.reset()
+        for k in range(steps):
+            dev[i, k] = float(np.abs(state - data.states[i, k]).max())
+            speed[i, k] = float(env.rope.speeds(env.data).max())
+            rest.set_state(data.states[i, k].astype(float))
+            from_rest, *_ = rest.step(data.actions[i, k].astype(float))
+            state, *_ = env.step(data.actions[i, k].astype(float))
+            gap[i, k] = float(rope_error(task, from_rest, data.states[i, k + 1]))
+    return gap, speed, dev
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("classifier", type=Path)
+    p.add_argument("--dynamics", required=True, type=Path)
+    p.add_argument("--data", required=True, type=Path, help="held-out dataset (its recorded scenes and actions)")
+    p.add_argument("--trajectories", type=int, help="only the first N")
+    p.add_argument("--match", type=float, default=1e-3, help="m; steps whose replayed start deviates more "
+                                                              "from the record are left out")
+    p.add_argument("--bootstrap", type=int, default=1000)
+    p.add_argument("--json", type=Path)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    try:
+        dyn = load_dynamics(args.dynamics)
+        clf = load_classifier(args.classifier, dyn.task, dyn)
+        data = load_dataset(args.data)
+        if args.trajectories:
+            data = data.subset(np.arange(min(args.trajectories, len(data))))
+        gap, speed, dev = replay(data)
+        lt = label_transitions(dyn, data, clf.threshold, None, 1)  # first steps: k-major, then trajectory
+        k_of = np.repeat(np.arange(data.steps), len(data))
+        if len(lt) != gap.size or (lt.step != 0).any():
+            raise RopePlanningError("expected one first-step window per recorded step")
+        keep = dev[lt.trajectory, k_of] < args.match
+        lt = lt.subset(np.nonzero(keep)[0])
+        g, v = gap[lt.trajectory, k_of[keep]], speed[lt.trajectory, k_of[keep]]
+        probs, _ = classifier_probabilities(clf, lt)
+        y = lt.label
+        boot = TrajectoryBootstrap(y, lt.trajectory, args.bootstrap)
+        logit = np.log(np.clip(probs, 1e-6, 1.0) / np.clip(1.0 - probs, 1e-6, 1.0))
+        x = np.column_stack([logit, np.log10(v + 1e-6)])
+        folds = lt.trajectory % _diag.FOLDS
+        stacked = np.zeros(len(y))
+        for f in range(_diag.FOLDS):
+            tr, te = folds != f, folds == f
+            stacked[te] = _diag._fit_predict(x[tr], y[tr], x[te])
+        ref = np.zeros(len(y))
+        for f in range(_diag.FOLDS):
+            tr, te = folds != f, folds == f
+            ref[te] = _diag._fit_predict(x[tr][:, :1], y[tr], x[te][:, :1])
+        a, b = boot.auroc(ref), boot.auroc(stacked)
+        fig = {"task": dyn.task.name, "transitions": int(len(y)), "trajectories": len(data),
+               "label_threshold_m": clf.threshold, "replay_match_m": args.match,
+               "share_steps_replayed_within_match": float(keep.mean()),
+               "replay_deviation_quantiles_m": dict(zip(("50", "90", "99"),
+                                                        np.quantile(dev, [0.5, 0.9, 0.99]).tolist())),
+               "gap_quantiles_m": dict(zip(("10", "25", "50", "75", "90"),
+                                           np.quantile(g, [0.1, 0.25, 0.5, 0.75, 0.9]).tolist())),
+               "share_gap_over_half_threshold": float(np.mean(g > clf.threshold / 2)),
+               "share_gap_over_threshold": float(np.mean(g > clf.threshold)),
+               "model_error_median_m": float(np.median(lt.error)),
+               "speed_quantiles_m_s": dict(zip(("10", "50", "90"), np.quantile(v, [0.1, 0.5, 0.9]).tolist())),
+               "auroc_minus_gap": auroc(y, -g), "auroc_minus_speed": auroc(y, -v),
+               "classifier_auroc_first_steps": auroc(y, probs),
+               "cv_logit_auroc": auroc(y, ref), "cv_logit_plus_speed_auroc": auroc(y, stacked),
+               "cv_logit_plus_speed_auroc_ci": interval(b),
+               "speed_minus_logit": boot.paired(b, a, auroc(y, stacked) - auroc(y, ref))}
+    except (RopePlanningError, FileNotFoundError, ValueError) as e:
+        print(f"hidden_state_check: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps(fig, indent=1))
+    if args.json:
+        args.json.write_text(json.dumps(fig, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,155 @@
+"""Where a task's reliability labels come from, and whether two inputs the planner could add help.
+
+On the held-out windows (labelled with the classifier's dynamics, as `rope-planning evaluate
+classifier` labels them) it measures:
+
+1. the classifier's logit stacked with the window step (0: from the true state; 1, 2: chained) and
+   the ensemble disagreement, by a small MLP fit with 5-fold cross-validation grouped by
+   trajectory: does knowing how many steps a transition is from the true state help?
+2. with `--free-unseen DIR --skip N`: a classifier of the same preset trained on the free-space
+   trajectories N.. of DIR (ones the dynamics never saw; its first N are the dynamics' own training
+   set), scored against the shipped one per clearance bin of the held-out transitions: can
+   cheap free-space data teach the dynamics' free-space error? With `--free-heldout DIR` both are
+   also scored on held-out free-space windows, where neither sees an obstacle (the signed-distance
+   inputs sit at their 0.2 m cap), so the comparison is not confounded by obstacle inputs the
+   free-trained classifier never saw.
+
+    python scripts/trust_diagnostics.py data/models/dual/classifier \\
+        --dynamics data/models/dual/dynamics --data runs/models2/dual/heldout_cluttered \\
+        --free-unseen runs/models/dual/free4000 --skip 1000 --json F
+
+AUROCs get trajectory-bootstrap 95 % intervals; differences are paired on the same resamples.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from rope_planning.data import load_dataset
+from rope_planning.errors import RopePlanningError
+from rope_planning.learning.bootstrap import TrajectoryBootstrap, interval
+from rope_planning.learning.classifier_evaluation import (CLEARANCE_BINS_M, classifier_probabilities,
+                                                          true_clearance)
+from rope_planning.learning.classifier_training import train_classifier
+from rope_planning.learning.metrics import auroc
+from rope_planning.learning.reliability_labels import LabeledTransitions, label_transitions
+from rope_planning.models import load_classifier, load_dynamics
+
+FOLDS = 5
+
+
+def _fit_predict(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, seed: int = 0) -> np.ndarray:
+    """Logits [M] of a 1 x 16 MLP fit on standardised [N, F] inputs (full-batch Adam, BCE)."""
+    mu, sd = x_train.mean(0), x_train.std(0) + 1e-9
+    a = torch.tensor((x_train - mu) / sd, dtype=torch.float32)
+    b = torch.tensor((x_test - mu) / sd, dtype=torch.float32)
+    t = torch.tensor(y_train, dtype=torch.float32)
+    torch.manual_seed(seed)
+    net = torch.nn.Sequential(torch.nn.Linear(a.shape[1], 16), torch.nn.ReLU(), torch.nn.Linear(16, 1))
+    opt = torch.optim.Adam(net.parameters(), 1e-2)
+    for _ in range(300):
+        opt.zero_grad()
+        torch.nn.functional.binary_cross_entropy_with_logits(net(a)[:, 0], t).backward()
+        opt.step()
+    with torch.no_grad():
+        return net(b)[:, 0].numpy()
+
+
+def stacked_window_step(lt: LabeledTransitions, probs: np.ndarray, resamples: int) -> dict:
+    """Cross-validated AUROC of the logit alone, + window step, + window step and disagreement."""
+    z = np.log(np.clip(probs, 1e-6, 1.0) / np.clip(1.0 - probs, 1e-6, 1.0))
+    x = np.column_stack([z, lt.step == 1, lt.step == 2, np.log10(lt.disagreement + 1e-12)])
+    folds = lt.trajectory % FOLDS
+    boot = TrajectoryBootstrap(lt.label, lt.trajectory, resamples)
+    chained = lt.step > 0
+    out, ref = {}, None
+    for name, cols in (("logit", [0]), ("logit + window step", [0, 1, 2]),
+                       ("logit + window step + disagreement", [0, 1, 2, 3])):
+        score = np.zeros(len(lt))
+        for f in range(FOLDS):
+            train, test = folds != f, folds == f
+            score[test] = _fit_predict(x[train][:, cols], lt.label[train], x[test][:, cols])
+        samples, point = boot.auroc(score), auroc(lt.label, score)
+        ref = ref or (samples, point)
+        out[name] = {"auroc": point, "auroc_ci": interval(samples),
+                     "chained_auroc": auroc(lt.label[chained], score[chained]),
+                     "minus_logit": boot.paired(samples, ref[0], point - ref[1])}
+    return out
+
+
+def paired_auroc(label: np.ndarray, trajectory: np.ndarray, ref: np.ndarray, other: np.ndarray,
+                 resamples: int) -> dict:
+    """AUROC of `other` with its CI and its paired difference to `ref`, on the same resamples."""
+    boot = TrajectoryBootstrap(label, trajectory, resamples)
+    a, b = boot.auroc(ref), boot.auroc(other)
+    point = auroc(label, other)
+    return {"n": int(len(label)), "shipped_auroc": auroc(label, ref), "free_trained_auroc": point,
+            "free_trained_auroc_ci": interval(b),
+            "free_trained_minus_shipped": boot.paired(b, a, point - auroc(label, ref))}
+
+
+def free_trained(shipped, dynamics, free_dir: Path, skip: int, lt: LabeledTransitions, probs: np.ndarray,
+                 resamples: int, free_heldout: Path | None = None) -> dict:
+    """The shipped preset trained on free trajectories `skip`.. of `free_dir`, per clearance bin."""
+    free = load_dataset(free_dir)
+    if not 0 <= skip < len(free):
+        raise RopePlanningError(f"--skip {skip} leaves no trajectory of {free_dir} ({len(free)} in all)")
+    clf, _, stats = train_classifier(dynamics, free.subset(np.arange(skip, len(free))), shipped.config,
+                                     progress=False)
+    other, _ = classifier_probabilities(clf, lt)
+    c = true_clearance(dynamics.task, lt)
+    out = {"trajectories": len(free) - skip, "labelled": stats["labelled"],
+           "positive_fraction": stats["positive_fraction"], "bins": {}}
+    masks = {"all": np.ones(len(lt), bool), **{n: (c >= lo) & (c < hi) for lo, hi, n in CLEARANCE_BINS_M}}
+    for name, m in masks.items():
+        out["bins"][name] = paired_auroc(lt.label[m], lt.trajectory[m], probs[m], other[m], resamples)
+    if free_heldout is not None:
+        ft = label_transitions(dynamics, load_dataset(free_heldout), shipped.threshold, shipped.config.start_threshold,
+                               int(lt.step.max()) + 1)
+        out["free_heldout"] = paired_auroc(ft.label, ft.trajectory, classifier_probabilities(shipped, ft)[0],
+                                           classifier_probabilities(clf, ft)[0], resamples)
+    return out
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("classifier", type=Path)
+    p.add_argument("--dynamics", required=True, type=Path, help="the dynamics run that labels the windows")
+    p.add_argument("--data", required=True, type=Path, help="held-out cluttered dataset")
+    p.add_argument("--label-horizon", type=int, default=3)
+    p.add_argument("--free-unseen", type=Path, help="free-space dataset whose trajectories from --skip on the "
+                                                    "dynamics never saw")
+    p.add_argument("--skip", type=int, default=0)
+    p.add_argument("--free-heldout", type=Path, help="held-out free-space dataset to score both classifiers on")
+    p.add_argument("--bootstrap", type=int, default=1000)
+    p.add_argument("--json", type=Path)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    try:
+        dyn = load_dynamics(args.dynamics)
+        clf = load_classifier(args.classifier, dyn.task, dyn)
+        lt = label_transitions(dyn, load_dataset(args.data), clf.threshold, clf.config.start_threshold,
+                               args.label_horizon)
+        probs, _ = classifier_probabilities(clf, lt)
+        fig = {"task": dyn.task.name, "transitions": len(lt), "label_threshold_m": clf.threshold,
+               "window_step": stacked_window_step(lt, probs, args.bootstrap)}
+        if args.free_unseen:
+            fig["free_trained"] = free_trained(clf, dyn, args.free_unseen, args.skip, lt, probs, args.bootstrap,
+                                                args.free_heldout)
+    except (RopePlanningError, FileNotFoundError, ValueError) as e:
+        print(f"trust_diagnostics: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps(fig, indent=1))
+    if args.json:
+        args.json.write_text(json.dumps(fig, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
