@@ -7,7 +7,8 @@ the two outcomes is what the unobserved velocity alone moves the next state; it 
 label threshold (on the steps whose replayed start still matches the record within `--match` m: the
 record holds float32 actions, and that rounding grows in contact-rich stretches), and the rope's
 speed at the start of the step (which no model input shows) is stacked with the classifier's logit
-(5-fold CV grouped by trajectory) to measure what a classifier that saw it could gain on first steps:
+(5-fold CV grouped by trajectory) to measure what a classifier that saw it could gain on first steps,
+and, on all windows, what the speed at the window's true start (the planner's tree root) adds:
 
     python scripts/hidden_state_check.py data/models/dual/classifier --dynamics data/models/dual/dynamics \\
         --data runs/models2/dual/heldout_cluttered --json F
@@ -26,7 +27,6 @@ import torch
 
 from rope_planning.data import load_dataset
 from rope_planning.errors import RopePlanningError
-from rope_planning.learning.bootstrap import TrajectoryBootstrap, interval
 from rope_planning.learning.classifier_evaluation import classifier_probabilities
 from rope_planning.learning.metrics import auroc
 from rope_planning.learning.reliability_labels import label_transitions, rope_error
@@ -59,12 +59,26 @@ def replay(data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return gap, speed, dev
 
 
+def root_speed_windows(dyn, clf, data, speed: np.ndarray, matched: np.ndarray, args: argparse.Namespace) -> dict:
+    """All windows of `--label-horizon` steps: the logit stacked with the window step, then also with
+    the rope speed at the window's true start (what a planner measures at its tree's root)."""
+    lt = label_transitions(dyn, data, clf.threshold, clf.config.start_threshold, args.label_horizon)
+    lt = lt.subset(np.nonzero(matched[lt.trajectory, lt.window_start])[0])
+    v = speed[lt.trajectory, lt.window_start]
+    probs, _ = classifier_probabilities(clf, lt)
+    x = np.column_stack([_diag.logit(probs), lt.step == 1, lt.step == 2, np.log10(v + 1e-6)])
+    out = _diag.stacked(lt, x, {"logit": [0], "logit + window step": [0, 1, 2],
+                                "logit + window step + root speed": [0, 1, 2, 3]}, args.bootstrap)
+    return {"transitions": int(len(lt)), "classifier_auroc": auroc(lt.label, probs), **out}
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("classifier", type=Path)
     p.add_argument("--dynamics", required=True, type=Path)
     p.add_argument("--data", required=True, type=Path, help="held-out dataset (its recorded scenes and actions)")
     p.add_argument("--trajectories", type=int, help="only the first N")
+    p.add_argument("--label-horizon", type=int, default=3)
     p.add_argument("--match", type=float, default=1e-3, help="m; steps whose replayed start deviates more "
                                                               "from the record are left out")
     p.add_argument("--bootstrap", type=int, default=1000)
@@ -87,19 +101,8 @@ def main() -> int:
         g, v = gap[lt.trajectory, k_of[keep]], speed[lt.trajectory, k_of[keep]]
         probs, _ = classifier_probabilities(clf, lt)
         y = lt.label
-        boot = TrajectoryBootstrap(y, lt.trajectory, args.bootstrap)
-        logit = np.log(np.clip(probs, 1e-6, 1.0) / np.clip(1.0 - probs, 1e-6, 1.0))
-        x = np.column_stack([logit, np.log10(v + 1e-6)])
-        folds = lt.trajectory % _diag.FOLDS
-        stacked = np.zeros(len(y))
-        for f in range(_diag.FOLDS):
-            tr, te = folds != f, folds == f
-            stacked[te] = _diag._fit_predict(x[tr], y[tr], x[te])
-        ref = np.zeros(len(y))
-        for f in range(_diag.FOLDS):
-            tr, te = folds != f, folds == f
-            ref[te] = _diag._fit_predict(x[tr][:, :1], y[tr], x[te][:, :1])
-        a, b = boot.auroc(ref), boot.auroc(stacked)
+        first = _diag.stacked(lt, np.column_stack([_diag.logit(probs), np.log10(v + 1e-6)]),
+                              {"logit": [0], "logit + start speed": [0, 1]}, args.bootstrap)
         fig = {"task": dyn.task.name, "transitions": int(len(y)), "trajectories": len(data),
                "label_threshold_m": clf.threshold, "replay_match_m": args.match,
                "share_steps_replayed_within_match": float(keep.mean()),
@@ -112,10 +115,8 @@ def main() -> int:
                "model_error_median_m": float(np.median(lt.error)),
                "speed_quantiles_m_s": dict(zip(("10", "50", "90"), np.quantile(v, [0.1, 0.5, 0.9]).tolist())),
                "auroc_minus_gap": auroc(y, -g), "auroc_minus_speed": auroc(y, -v),
-               "classifier_auroc_first_steps": auroc(y, probs),
-               "cv_logit_auroc": auroc(y, ref), "cv_logit_plus_speed_auroc": auroc(y, stacked),
-               "cv_logit_plus_speed_auroc_ci": interval(b),
-               "speed_minus_logit": boot.paired(b, a, auroc(y, stacked) - auroc(y, ref))}
+               "classifier_auroc_first_steps": auroc(y, probs), "first_steps": first,
+               "windows": root_speed_windows(dyn, clf, data, speed, dev < args.match, args)}
     except (RopePlanningError, FileNotFoundError, ValueError) as e:
         print(f"hidden_state_check: {e}", file=sys.stderr)
         return 2

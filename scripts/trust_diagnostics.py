@@ -61,26 +61,41 @@ def _fit_predict(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, s
         return net(b)[:, 0].numpy()
 
 
-def stacked_window_step(lt: LabeledTransitions, probs: np.ndarray, resamples: int) -> dict:
-    """Cross-validated AUROC of the logit alone, + window step, + window step and disagreement."""
-    z = np.log(np.clip(probs, 1e-6, 1.0) / np.clip(1.0 - probs, 1e-6, 1.0))
-    x = np.column_stack([z, lt.step == 1, lt.step == 2, np.log10(lt.disagreement + 1e-12)])
-    folds = lt.trajectory % FOLDS
+def logit(probs: np.ndarray) -> np.ndarray:
+    return np.log(np.clip(probs, 1e-6, 1.0) / np.clip(1.0 - probs, 1e-6, 1.0))
+
+
+def cv_scores(x: np.ndarray, label: np.ndarray, trajectory: np.ndarray) -> np.ndarray:
+    """Out-of-fold scores [N] of `_fit_predict` on inputs [N, F], folds grouped by trajectory."""
+    folds = trajectory % FOLDS
+    score = np.zeros(len(label))
+    for f in range(FOLDS):
+        train, test = folds != f, folds == f
+        score[test] = _fit_predict(x[train], label[train], x[test])
+    return score
+
+
+def stacked(lt: LabeledTransitions, x: np.ndarray, variants: dict[str, list[int]], resamples: int) -> dict:
+    """Cross-validated AUROC (all and chained transitions) of each column subset of `x` [N, F];
+    the first variant is the reference of the paired differences."""
     boot = TrajectoryBootstrap(lt.label, lt.trajectory, resamples)
     chained = lt.step > 0
     out, ref = {}, None
-    for name, cols in (("logit", [0]), ("logit + window step", [0, 1, 2]),
-                       ("logit + window step + disagreement", [0, 1, 2, 3])):
-        score = np.zeros(len(lt))
-        for f in range(FOLDS):
-            train, test = folds != f, folds == f
-            score[test] = _fit_predict(x[train][:, cols], lt.label[train], x[test][:, cols])
+    for name, cols in variants.items():
+        score = cv_scores(x[:, cols], lt.label, lt.trajectory)
         samples, point = boot.auroc(score), auroc(lt.label, score)
         ref = ref or (samples, point)
         out[name] = {"auroc": point, "auroc_ci": interval(samples),
-                     "chained_auroc": auroc(lt.label[chained], score[chained]),
-                     "minus_logit": boot.paired(samples, ref[0], point - ref[1])}
+                     "chained_auroc": auroc(lt.label[chained], score[chained]) if chained.any() else None,
+                     "minus_first": boot.paired(samples, ref[0], point - ref[1])}
     return out
+
+
+def stacked_window_step(lt: LabeledTransitions, probs: np.ndarray, resamples: int) -> dict:
+    """Cross-validated AUROC of the logit alone, + window step, + window step and disagreement."""
+    x = np.column_stack([logit(probs), lt.step == 1, lt.step == 2, np.log10(lt.disagreement + 1e-12)])
+    return stacked(lt, x, {"logit": [0], "logit + window step": [0, 1, 2],
+                           "logit + window step + disagreement": [0, 1, 2, 3]}, resamples)
 
 
 def paired_auroc(label: np.ndarray, trajectory: np.ndarray, ref: np.ndarray, other: np.ndarray,

@@ -70,6 +70,11 @@ def test_labels_of_a_zero_motion_model_are_the_true_motions(cluttered, median_th
     two = rope_error(cluttered.task, cluttered.states[:, 2:], cluttered.states[:, :-2])
     kept = moves[:, :-1] < median_threshold
     np.testing.assert_allclose(np.sort(lt2.error[lt2.step == 1]), np.sort(two[kept]), rtol=1e-5)
+    # window_start: the trajectory time of each window's true start state
+    first = lt2.step == 0
+    np.testing.assert_allclose(lt2.states[first], cluttered.states[lt2.trajectory[first], lt2.window_start[first]])
+    np.testing.assert_allclose(lt2.true_next, cluttered.states[lt2.trajectory, lt2.window_start + lt2.step + 1])
+    assert lt2.subset(np.arange(3)).window_start.tolist() == lt2.window_start[:3].tolist()
 
 
 def test_balance_gives_equal_classes():

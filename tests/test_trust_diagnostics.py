@@ -29,4 +29,4 @@ def test_the_window_step_lifts_the_auroc_when_the_logit_ignores_it():
     out = diag.stacked_window_step(lt, probs, resamples=200)
     base, stacked = out["logit"], out["logit + window step"]
     assert stacked["auroc"] > base["auroc"] + 0.1
-    assert stacked["minus_logit"]["ci"][0] > 0 and base["minus_logit"]["difference"] == 0.0
+    assert stacked["minus_first"]["ci"][0] > 0 and base["minus_first"]["difference"] == 0.0

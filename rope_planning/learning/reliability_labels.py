@@ -23,8 +23,9 @@ CHUNK = 2048
 class LabeledTransitions:
     """N labelled transitions: start states [N, S] (as the model saw them), actions [N, A],
     predicted next [N, S], true next [N, S], error [N] (m), label [N] bool, disagreement [N] (m^2),
-    trajectory index [N], obstacles per sample and the transition's step in its window [N] (0: it
-    starts from the true state; j > 0: from the model's own j-step prediction, as when chained)."""
+    trajectory index [N], obstacles per sample, the transition's step in its window [N] (0: it
+    starts from the true state; j > 0: from the model's own j-step prediction, as when chained) and
+    the time step of its window's true start in the trajectory [N] (None where not recorded)."""
 
     states: np.ndarray
     actions: np.ndarray
@@ -36,6 +37,7 @@ class LabeledTransitions:
     trajectory: np.ndarray
     obstacles: list[list[Any]]
     step: np.ndarray
+    window_start: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.label)
@@ -45,7 +47,8 @@ class LabeledTransitions:
         return LabeledTransitions(self.states[index], self.actions[index], self.predicted[index],
                                   self.true_next[index], self.error[index], self.label[index],
                                   self.disagreement[index], self.trajectory[index],
-                                  [self.obstacles[i] for i in index], self.step[index])
+                                  [self.obstacles[i] for i in index], self.step[index],
+                                  None if self.window_start is None else self.window_start[index])
 
     def of_trajectories(self, trajectories: np.ndarray) -> LabeledTransitions:
         return self.subset(np.nonzero(np.isin(self.trajectory, trajectories))[0])
@@ -70,7 +73,7 @@ def label_transitions(dynamics: Any, data: Dataset, threshold: float, start_thre
     task = data.task
     m, t = len(data), data.steps
     obstacles = [sc.obstacles for sc in data.scenes]
-    cols: dict[str, list[np.ndarray]] = {k: [] for k in ("s", "a", "p", "n", "e", "d", "traj", "j")}
+    cols: dict[str, list[np.ndarray]] = {k: [] for k in ("s", "a", "p", "n", "e", "d", "traj", "j", "k")}
     for k in range(t):
         pred = data.states[:, k].astype(np.float32)
         for j in range(min(horizon, t - k)):
@@ -80,14 +83,14 @@ def label_transitions(dynamics: Any, data: Dataset, threshold: float, start_thre
             keep = rope_error(task, pred, true_now) < start_threshold
             for key, val in (("s", pred), ("a", action), ("p", nxt), ("n", true_next),
                              ("e", rope_error(task, nxt, true_next)), ("d", dis), ("traj", np.arange(m)),
-                             ("j", np.full(m, j))):
+                             ("j", np.full(m, j)), ("k", np.full(m, k))):
                 cols[key].append(val[keep])
             pred = nxt.astype(np.float32)
     traj = np.concatenate(cols["traj"])
     err = np.concatenate(cols["e"])
     return LabeledTransitions(np.concatenate(cols["s"]), np.concatenate(cols["a"]), np.concatenate(cols["p"]),
                               np.concatenate(cols["n"]), err, err < threshold, np.concatenate(cols["d"]), traj,
-                              [obstacles[i] for i in traj], np.concatenate(cols["j"]))
+                              [obstacles[i] for i in traj], np.concatenate(cols["j"]), np.concatenate(cols["k"]))
 
 
 def balance(labels: np.ndarray, rng: np.random.Generator, cap: int = 0) -> np.ndarray:
