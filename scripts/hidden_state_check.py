@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import json
 import sys
 from pathlib import Path
 
@@ -61,15 +60,55 @@ def replay(data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def root_speed_windows(dyn, clf, data, speed: np.ndarray, matched: np.ndarray, args: argparse.Namespace) -> dict:
     """All windows of `--label-horizon` steps: the logit stacked with the window step, then also with
-    the rope speed at the window's true start (what a planner measures at its tree's root)."""
+    the rope speed at the window's true start (what a planner measures at its tree's root), or at the
+    true state of the transition's own start (an oracle: what a perfect velocity prediction gives)."""
     lt = label_transitions(dyn, data, clf.threshold, clf.config.start_threshold, args.label_horizon)
-    lt = lt.subset(np.nonzero(matched[lt.trajectory, lt.window_start])[0])
-    v = speed[lt.trajectory, lt.window_start]
+    at = lt.window_start + lt.step
+    lt = lt.subset(np.nonzero(matched[lt.trajectory, lt.window_start] & matched[lt.trajectory, at])[0])
+    at = lt.window_start + lt.step
+    root, own = speed[lt.trajectory, lt.window_start], speed[lt.trajectory, at]
     probs, _ = classifier_probabilities(clf, lt)
-    x = np.column_stack([_diag.logit(probs), lt.step == 1, lt.step == 2, np.log10(v + 1e-6)])
+    x = np.column_stack([_diag.logit(probs), lt.step == 1, lt.step == 2, np.log10(root + 1e-6),
+                         np.log10(own + 1e-6)])
     out = _diag.stacked(lt, x, {"logit": [0], "logit + window step": [0, 1, 2],
-                                "logit + window step + root speed": [0, 1, 2, 3]}, args.bootstrap)
+                                "logit + window step + root speed": [0, 1, 2, 3],
+                                "logit + window step + true speed at the transition's start (oracle)": [0, 1, 2, 4]},
+                        args.bootstrap)
     return {"transitions": int(len(lt)), "classifier_auroc": auroc(lt.label, probs), **out}
+
+
+def figures(args: argparse.Namespace) -> dict:
+    dyn = load_dynamics(args.dynamics)
+    clf = load_classifier(args.classifier, dyn.task, dyn)
+    data = load_dataset(args.data)
+    if args.trajectories:
+        data = data.subset(np.arange(min(args.trajectories, len(data))))
+    gap, speed, dev = replay(data)
+    lt = label_transitions(dyn, data, clf.threshold, None, 1)  # first steps: k-major, then trajectory
+    k_of = np.repeat(np.arange(data.steps), len(data))
+    if len(lt) != gap.size or (lt.step != 0).any():
+        raise RopePlanningError("expected one first-step window per recorded step")
+    keep = dev[lt.trajectory, k_of] < args.match
+    lt = lt.subset(np.nonzero(keep)[0])
+    g, v = gap[lt.trajectory, k_of[keep]], speed[lt.trajectory, k_of[keep]]
+    probs, _ = classifier_probabilities(clf, lt)
+    y = lt.label
+    first = _diag.stacked(lt, np.column_stack([_diag.logit(probs), np.log10(v + 1e-6)]),
+                          {"logit": [0], "logit + start speed": [0, 1]}, args.bootstrap)
+    return {"task": dyn.task.name, "transitions": int(len(y)), "trajectories": len(data),
+            "label_threshold_m": clf.threshold, "replay_match_m": args.match,
+            "share_steps_replayed_within_match": float(keep.mean()),
+            "replay_deviation_quantiles_m": dict(zip(("50", "90", "99"),
+                                                     np.quantile(dev, [0.5, 0.9, 0.99]).tolist())),
+            "gap_quantiles_m": dict(zip(("10", "25", "50", "75", "90"),
+                                        np.quantile(g, [0.1, 0.25, 0.5, 0.75, 0.9]).tolist())),
+            "share_gap_over_half_threshold": float(np.mean(g > clf.threshold / 2)),
+            "share_gap_over_threshold": float(np.mean(g > clf.threshold)),
+            "model_error_median_m": float(np.median(lt.error)),
+            "speed_quantiles_m_s": dict(zip(("10", "50", "90"), np.quantile(v, [0.1, 0.5, 0.9]).tolist())),
+            "auroc_minus_gap": auroc(y, -g), "auroc_minus_speed": auroc(y, -v),
+            "classifier_auroc_first_steps": auroc(y, probs), "first_steps": first,
+            "windows": root_speed_windows(dyn, clf, data, speed, dev < args.match, args)}
 
 
 def main() -> int:
@@ -85,45 +124,7 @@ def main() -> int:
     p.add_argument("--json", type=Path)
     args = p.parse_args()
     torch.set_num_threads(1)
-    try:
-        dyn = load_dynamics(args.dynamics)
-        clf = load_classifier(args.classifier, dyn.task, dyn)
-        data = load_dataset(args.data)
-        if args.trajectories:
-            data = data.subset(np.arange(min(args.trajectories, len(data))))
-        gap, speed, dev = replay(data)
-        lt = label_transitions(dyn, data, clf.threshold, None, 1)  # first steps: k-major, then trajectory
-        k_of = np.repeat(np.arange(data.steps), len(data))
-        if len(lt) != gap.size or (lt.step != 0).any():
-            raise RopePlanningError("expected one first-step window per recorded step")
-        keep = dev[lt.trajectory, k_of] < args.match
-        lt = lt.subset(np.nonzero(keep)[0])
-        g, v = gap[lt.trajectory, k_of[keep]], speed[lt.trajectory, k_of[keep]]
-        probs, _ = classifier_probabilities(clf, lt)
-        y = lt.label
-        first = _diag.stacked(lt, np.column_stack([_diag.logit(probs), np.log10(v + 1e-6)]),
-                              {"logit": [0], "logit + start speed": [0, 1]}, args.bootstrap)
-        fig = {"task": dyn.task.name, "transitions": int(len(y)), "trajectories": len(data),
-               "label_threshold_m": clf.threshold, "replay_match_m": args.match,
-               "share_steps_replayed_within_match": float(keep.mean()),
-               "replay_deviation_quantiles_m": dict(zip(("50", "90", "99"),
-                                                        np.quantile(dev, [0.5, 0.9, 0.99]).tolist())),
-               "gap_quantiles_m": dict(zip(("10", "25", "50", "75", "90"),
-                                           np.quantile(g, [0.1, 0.25, 0.5, 0.75, 0.9]).tolist())),
-               "share_gap_over_half_threshold": float(np.mean(g > clf.threshold / 2)),
-               "share_gap_over_threshold": float(np.mean(g > clf.threshold)),
-               "model_error_median_m": float(np.median(lt.error)),
-               "speed_quantiles_m_s": dict(zip(("10", "50", "90"), np.quantile(v, [0.1, 0.5, 0.9]).tolist())),
-               "auroc_minus_gap": auroc(y, -g), "auroc_minus_speed": auroc(y, -v),
-               "classifier_auroc_first_steps": auroc(y, probs), "first_steps": first,
-               "windows": root_speed_windows(dyn, clf, data, speed, dev < args.match, args)}
-    except (RopePlanningError, FileNotFoundError, ValueError) as e:
-        print(f"hidden_state_check: {e}", file=sys.stderr)
-        return 2
-    print(json.dumps(fig, indent=1))
-    if args.json:
-        args.json.write_text(json.dumps(fig, indent=1) + "\n")
-    return 0
+    return _diag.run_and_print("hidden_state_check", lambda: figures(args), args.json)
 
 
 if __name__ == "__main__":

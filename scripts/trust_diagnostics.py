@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -132,6 +133,33 @@ def free_trained(shipped, dynamics, free_dir: Path, skip: int, lt: LabeledTransi
     return out
 
 
+def run_and_print(name: str, compute: Callable[[], dict], out: Path | None) -> int:
+    """Print `compute()`'s figures as JSON (and write them to `out`); a one-line error and 2 on bad input."""
+    try:
+        fig = compute()
+    except (RopePlanningError, FileNotFoundError, ValueError) as e:
+        print(f"{name}: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps(fig, indent=1))
+    if out:
+        out.write_text(json.dumps(fig, indent=1) + "\n")
+    return 0
+
+
+def figures(args: argparse.Namespace) -> dict:
+    dyn = load_dynamics(args.dynamics)
+    clf = load_classifier(args.classifier, dyn.task, dyn)
+    lt = label_transitions(dyn, load_dataset(args.data), clf.threshold, clf.config.start_threshold,
+                           args.label_horizon)
+    probs, _ = classifier_probabilities(clf, lt)
+    fig = {"task": dyn.task.name, "transitions": len(lt), "label_threshold_m": clf.threshold,
+           "window_step": stacked_window_step(lt, probs, args.bootstrap)}
+    if args.free_unseen:
+        fig["free_trained"] = free_trained(clf, dyn, args.free_unseen, args.skip, lt, probs, args.bootstrap,
+                                            args.free_heldout)
+    return fig
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("classifier", type=Path)
@@ -146,25 +174,7 @@ def main() -> int:
     p.add_argument("--json", type=Path)
     args = p.parse_args()
     torch.set_num_threads(1)
-    try:
-        dyn = load_dynamics(args.dynamics)
-        clf = load_classifier(args.classifier, dyn.task, dyn)
-        lt = label_transitions(dyn, load_dataset(args.data), clf.threshold, clf.config.start_threshold,
-                               args.label_horizon)
-        probs, _ = classifier_probabilities(clf, lt)
-        fig = {"task": dyn.task.name, "transitions": len(lt), "label_threshold_m": clf.threshold,
-               "window_step": stacked_window_step(lt, probs, args.bootstrap)}
-        if args.free_unseen:
-            fig["free_trained"] = free_trained(clf, dyn, args.free_unseen, args.skip, lt, probs, args.bootstrap,
-                                                args.free_heldout)
-    except (RopePlanningError, FileNotFoundError, ValueError) as e:
-        print(f"trust_diagnostics: {e}", file=sys.stderr)
-        return 2
-    print(json.dumps(fig, indent=1))
-    if args.json:
-        args.json.write_text(json.dumps(fig, indent=1) + "\n")
-    return 0
-
+    return run_and_print("trust_diagnostics", lambda: figures(args), args.json)
 
 if __name__ == "__main__":
     sys.exit(main())
