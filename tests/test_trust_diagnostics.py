@@ -1,4 +1,4 @@
-"""scripts/trust_diagnostics.py: the stacked window-step check finds information the logit lacks."""
+"""scripts/trust_diagnostics.py and scripts/velocity_oracle.py: the measuring parts find what they should."""
 
 import importlib.util
 from pathlib import Path
@@ -7,10 +7,15 @@ import numpy as np
 
 from rope_planning.learning.reliability_labels import LabeledTransitions
 
-_SPEC = importlib.util.spec_from_file_location("trust_diagnostics",
-                                               Path(__file__).parents[1] / "scripts" / "trust_diagnostics.py")
-diag = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(diag)
+
+def _script(name: str):
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).parents[1] / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+diag = _script("trust_diagnostics")
 
 
 def _windows(n_traj: int, rng: np.random.Generator) -> tuple[LabeledTransitions, np.ndarray]:
@@ -30,3 +35,36 @@ def test_the_window_step_lifts_the_auroc_when_the_logit_ignores_it():
     base, stacked = out["logit"], out["logit + window step"]
     assert stacked["auroc"] > base["auroc"] + 0.1
     assert stacked["minus_first"]["ci"][0] > 0 and base["minus_first"]["difference"] == 0.0
+
+
+def test_point_velocities_match_the_motion_of_the_observed_points():
+    import mujoco
+
+    from rope_planning.scenes import generate_scene
+    from rope_planning.sim.rope_env import RopeEnv
+    from rope_planning.tasks import make_task
+
+    oracle = _script("velocity_oracle")
+    task = make_task("dual")
+    env = RopeEnv(task, generate_scene(task, "free", seed=3))
+    env.reset()
+    env.step(np.array([0.05, 0.0, 0.03, 0.0, 0.05, -0.03]))  # the rope is moving when the action ends
+    dt = env.model.opt.timestep
+    before, v = env.rope.points(env.data).copy(), oracle.point_velocities(env)
+    mujoco.mj_step(env.model, env.data)
+    moved = (env.rope.points(env.data) - before) / dt
+    assert v.shape == before.shape and np.abs(v).max() > 0.01
+    np.testing.assert_allclose(v, moved, atol=0.1 * np.abs(v).max())
+
+
+def test_the_oracle_mlp_learns_a_label_carried_by_an_extra_input():
+    oracle = _script("velocity_oracle")
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((3000, 4))
+    y = x[:, 3] + 0.3 * rng.standard_normal(3000) > 0
+    traj = np.repeat(np.arange(300), 10)
+    net, mu, sd = oracle.train_mlp(x, y, traj, epochs=15)
+    from rope_planning.learning.metrics import auroc
+    assert auroc(y, oracle.scores(net, mu, sd, x)) > 0.9
+    net, mu, sd = oracle.train_mlp(x[:, :3], y, traj, epochs=15)  # without the input that carries it
+    assert auroc(y, oracle.scores(net, mu, sd, x[:, :3])) < 0.7
