@@ -39,11 +39,14 @@ def test_train_and_evaluate_all_three_networks(datasets, capsys):
                  "--json", str(r / "clf.json")]) == 0
     figs = json.loads((r / "clf.json").read_text())
     assert "nearest_neighbour" in figs["baselines"]  # found the dynamics' data through its run
+    printed = capsys.readouterr().out  # the splits are printed, an empty one (no chained steps) too
+    assert "by_clearance:" in printed and "by_window_step:" in printed
+    assert [line.split()[1] for line in printed.splitlines() if line.startswith("chained")] == ["0"]
     assert main(["train", "recovery", "--data", str(r / "clut"), "--dynamics", str(runs / "dynamics"),
                  "--classifier", str(runs / "classifier"), "--out", str(runs / "recovery"), "--quiet",
                  *TINY, "n_samples=4", "stuck_threshold=1.0"]) == 0
     assert main(["evaluate", "recovery", str(runs / "recovery"), "--data", str(r / "clut"), "--states", "2"]) == 0
-    out = capsys.readouterr().out
+    out = printed + capsys.readouterr().out
     assert "trained dynamics" in out and "balanced_accuracy" in out and "escape_rate_network" in out
 
 

@@ -77,10 +77,22 @@ def _report(figures: dict[str, Any], path: Path | None) -> int:
             print(f"{name:22s}" + "".join(f"{_fmt(row.get(m, float('nan'))):>19s}" for m in metrics))
         if "bootstrap" in tables:
             _print_bootstrap(tables["bootstrap"], metrics)
+        for split in ("by_window_step", "by_clearance"):
+            if split in tables:
+                _print_split(split, tables[split])
     if path:
         path.write_text(json.dumps(figures, indent=1, default=float) + "\n")
         print(f"\nwrote {path}")
     return 0
+
+
+def _print_split(name: str, rows: dict[str, Any]) -> None:
+    print(f"\n{name}: n, share reliable, median error (m), AUROC of the classifier / of the disagreement")
+    for part, r in rows.items():
+        ci = r.get("classifier_auroc_ci")
+        print(f"{part:22s}{r['n']:>8d}{_fmt(r['positive_fraction']):>10s}{_fmt(r['median_error_m']):>10s}"
+              f"{_fmt(r['classifier_auroc']):>10s}" + (f" [{_fmt(ci[0])}, {_fmt(ci[1])}]" if ci else "")
+              + f"  / {_fmt(r['disagreement_auroc'])}")
 
 
 def _print_bootstrap(boot: dict[str, Any], metrics: list[str]) -> None:
