@@ -112,16 +112,10 @@ def figures(args: argparse.Namespace) -> dict:
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("classifier", type=Path)
-    p.add_argument("--dynamics", required=True, type=Path)
-    p.add_argument("--data", required=True, type=Path, help="held-out dataset (its recorded scenes and actions)")
+    p = _diag.parser(__doc__)
     p.add_argument("--trajectories", type=int, help="only the first N")
-    p.add_argument("--label-horizon", type=int, default=3)
     p.add_argument("--match", type=float, default=1e-3, help="m; steps whose replayed start deviates more "
                                                               "from the record are left out")
-    p.add_argument("--bootstrap", type=int, default=1000)
-    p.add_argument("--json", type=Path)
     args = p.parse_args()
     torch.set_num_threads(1)
     return _diag.run_and_print("hidden_state_check", lambda: figures(args), args.json)

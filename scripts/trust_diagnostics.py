@@ -160,18 +160,25 @@ def figures(args: argparse.Namespace) -> dict:
     return fig
 
 
-def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("classifier", type=Path)
+def parser(doc: str) -> argparse.ArgumentParser:
+    """The arguments every diagnostic script takes: classifier, --dynamics, --data, --label-horizon,
+    --bootstrap, --json."""
+    p = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("classifier", type=Path, help="classifier run (its label threshold and input features)")
     p.add_argument("--dynamics", required=True, type=Path, help="the dynamics run that labels the windows")
     p.add_argument("--data", required=True, type=Path, help="held-out cluttered dataset")
     p.add_argument("--label-horizon", type=int, default=3)
+    p.add_argument("--bootstrap", type=int, default=1000, help="trajectory-bootstrap resamples")
+    p.add_argument("--json", type=Path, help="also write the figures here")
+    return p
+
+
+def main() -> int:
+    p = parser(__doc__)
     p.add_argument("--free-unseen", type=Path, help="free-space dataset whose trajectories from --skip on the "
                                                     "dynamics never saw")
     p.add_argument("--skip", type=int, default=0)
     p.add_argument("--free-heldout", type=Path, help="held-out free-space dataset to score both classifiers on")
-    p.add_argument("--bootstrap", type=int, default=1000)
-    p.add_argument("--json", type=Path)
     args = p.parse_args()
     torch.set_num_threads(1)
     return run_and_print("trust_diagnostics", lambda: figures(args), args.json)

@@ -171,17 +171,11 @@ def figures(args: argparse.Namespace) -> dict:
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("classifier", type=Path, help="its input features and label threshold are used")
-    p.add_argument("--dynamics", required=True, type=Path, help="the dynamics run that labels the windows")
+    p = _diag.parser(__doc__)
     p.add_argument("--train-data", required=True, type=Path, help="cluttered training dataset")
-    p.add_argument("--data", required=True, type=Path, help="held-out cluttered dataset")
     p.add_argument("--trajectories", type=int, help="only the first N of each set")
-    p.add_argument("--label-horizon", type=int, default=3)
-    p.add_argument("--match", type=float, default=1e-3)
+    p.add_argument("--match", type=float, default=1e-3, help="m; replayed steps deviating more are left out")
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--bootstrap", type=int, default=1000)
-    p.add_argument("--json", type=Path)
     args = p.parse_args()
     torch.set_num_threads(1)
     return _diag.run_and_print("velocity_oracle", lambda: figures(args), args.json)
