@@ -84,13 +84,12 @@ def figures(args: argparse.Namespace) -> dict:
     if args.trajectories:
         data = data.subset(np.arange(min(args.trajectories, len(data))))
     gap, speed, dev = replay(data)
-    lt = label_transitions(dyn, data, clf.threshold, None, 1)  # first steps: k-major, then trajectory
-    k_of = np.repeat(np.arange(data.steps), len(data))
+    lt = label_transitions(dyn, data, clf.threshold, None, 1)  # first steps only
     if len(lt) != gap.size or (lt.step != 0).any():
         raise RopePlanningError("expected one first-step window per recorded step")
-    keep = dev[lt.trajectory, k_of] < args.match
+    keep = dev[lt.trajectory, lt.window_start] < args.match
     lt = lt.subset(np.nonzero(keep)[0])
-    g, v = gap[lt.trajectory, k_of[keep]], speed[lt.trajectory, k_of[keep]]
+    g, v = gap[lt.trajectory, lt.window_start], speed[lt.trajectory, lt.window_start]
     probs, _ = classifier_probabilities(clf, lt)
     y = lt.label
     first = _diag.stacked(lt, np.column_stack([_diag.logit(probs), np.log10(v + 1e-6)]),

@@ -26,7 +26,6 @@ import importlib.util
 import multiprocessing
 from pathlib import Path
 
-import mujoco
 import numpy as np
 import torch
 
@@ -46,13 +45,7 @@ _SPEC.loader.exec_module(_diag)
 
 def point_velocities(env: RopeEnv) -> np.ndarray:
     """[P, 3] linear velocity (m/s, world frame) of the task's observed rope points."""
-    rope, res, out = env.rope, np.zeros(6), []
-    for b in rope.bodies:
-        mujoco.mj_objectVelocity(rope.model, env.data, mujoco.mjtObj.mjOBJ_BODY, int(b), res, 0)
-        out.append(res[3:].copy())
-    mujoco.mj_objectVelocity(rope.model, env.data, mujoco.mjtObj.mjOBJ_SITE, rope.end_site, res, 0)
-    out.append(res[3:].copy())
-    return np.array(out)[:: rope.k]
+    return env.rope.velocities(env.data)[:: env.rope.k]
 
 
 @functools.lru_cache(maxsize=2)

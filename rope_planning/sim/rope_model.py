@@ -163,18 +163,22 @@ class RopeHandle:
         """[N, 3] the task's observed rope points (m)."""
         return self.sim_points(data)[:: self.k]
 
-    def speeds(self, data: mujoco.MjData) -> np.ndarray:
-        """[M+1] speed (m/s) of every simulated point."""
+    def velocities(self, data: mujoco.MjData) -> np.ndarray:
+        """[M+1, 3] linear velocity (m/s, world frame) of every simulated point."""
         if self.kind == "flexcomp":
-            return np.linalg.norm(data.qvel[self.dadr:self.dadr + self.nv].reshape(-1, 3), axis=1)
+            return data.qvel[self.dadr:self.dadr + self.nv].reshape(-1, 3).copy()
         res = np.zeros(6)
         out = []
         for b in self.bodies:
             mujoco.mj_objectVelocity(self.model, data, mujoco.mjtObj.mjOBJ_BODY, int(b), res, 0)
-            out.append(np.linalg.norm(res[3:]))
+            out.append(res[3:].copy())
         mujoco.mj_objectVelocity(self.model, data, mujoco.mjtObj.mjOBJ_SITE, self.end_site, res, 0)
-        out.append(np.linalg.norm(res[3:]))
+        out.append(res[3:].copy())
         return np.array(out)
+
+    def speeds(self, data: mujoco.MjData) -> np.ndarray:
+        """[M+1] speed (m/s) of every simulated point."""
+        return np.linalg.norm(self.velocities(data), axis=1)
 
     def place(self, data: mujoco.MjData, points: np.ndarray) -> np.ndarray:
         """Put the rope through observed points [N, 3] at rest (qpos/qvel only; call mj_forward after).
