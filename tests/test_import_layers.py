@@ -13,7 +13,7 @@ ROOT = Path(rope_planning.__file__).parent
 
 # Lowest first; a package may import any package of a lower layer, none of its own layer or above.
 LAYERS = [
-    {"errors", "version", "configs"},
+    {"errors", "version", "configs", "atomic_files"},
     {"shipped_files", "parallel"},
     {"geometry"},
     {"tasks"},
