@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from rope_planning.atomic_files import atomic_save
 from rope_planning.errors import RopePlanningError
 
 
@@ -73,5 +74,5 @@ def plot_trend(trend: dict[str, Any], path: str | Path) -> None:
     ax.legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
+    atomic_save(path, fig.savefig)
     plt.close(fig)

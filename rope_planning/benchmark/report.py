@@ -16,7 +16,8 @@ import numpy as np
 from rope_planning.benchmark.plan_fidelity import TrialFidelity, summarize_fidelity, trial_fidelity
 from rope_planning.benchmark.report_model import (BenchmarkReport, MethodSummary, RunHeader, SceneTable, SuccessCurve,
                                                   SuccessTimes)
-from rope_planning.benchmark.runner import RUN_MANIFEST, TRIALS_FILE
+from rope_planning.atomic_files import atomic_save
+from rope_planning.benchmark.runner import RUN_MANIFEST, TRIALS_FILE, own_trials
 from rope_planning.benchmark.scene_table import scene_table
 from rope_planning.benchmark.statistics import compare_paired, success_curve, wilson_interval
 from rope_planning.benchmark.time_to_success import success_times
@@ -85,7 +86,7 @@ def load_trials(path: str | Path) -> tuple[list[Trial], dict[str, Any], int]:
     """
     file, manifest = open_run(path)
     trials, seen, duplicates = [], set(), 0
-    for i, entry in enumerate(TrialLog(file).read(), start=1):
+    for i, entry in enumerate(own_trials(TrialLog(file).read(), file, manifest), start=1):
         trial = _trial(entry, f"{file} entry {i}")
         if (trial.scene, trial.method) in seen:
             duplicates += 1
@@ -259,5 +260,5 @@ def plot_success_curves(report: dict[str, Any], path: str | Path, title: str = "
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
+    atomic_save(path, fig.savefig)
     plt.close(fig)

@@ -9,6 +9,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from rope_planning.atomic_files import atomic_output
+
 FIELDS = ("success", "final_distance_m", "time_s")
 
 
@@ -36,7 +38,7 @@ def write_scene_csv(table: dict[str, Any], out: str | Path) -> None:
     """One line per scene: scene, number of methods that solved it, then per method its success,
     final distance (m) and time (s of the run's budget clock); empty: no trial, lost rope or no clock."""
     methods = table["methods"]
-    with open(out, "w", newline="") as f:
+    with atomic_output(out, "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(scene_csv_columns(methods))
         for row in table["rows"]:

@@ -25,11 +25,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.errors import RopePlanningError
 from rope_planning.scenes import Scene, generate_scene
 from rope_planning.tasks import make_task
@@ -129,9 +129,7 @@ def make_suite(
         "task_config": task.config(),
         "scenes": entries,
     }
-    tmp = out / (SUITE_MANIFEST + ".tmp")
-    tmp.write_text(json.dumps(manifest, indent=1) + "\n")
-    os.replace(tmp, out / SUITE_MANIFEST)
+    atomic_write_text(out / SUITE_MANIFEST, json.dumps(manifest, indent=1) + "\n")
     return load_suite(out)
 
 

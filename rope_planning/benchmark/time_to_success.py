@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from rope_planning.atomic_files import atomic_save
 from rope_planning.errors import RopePlanningError
 
 
@@ -47,5 +48,5 @@ def plot_time_to_success(report: dict[str, Any], path: str | Path, title: str = 
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
+    atomic_save(path, fig.savefig)
     plt.close(fig)

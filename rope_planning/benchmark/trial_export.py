@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from rope_planning.atomic_files import atomic_output, atomic_write_text
 from rope_planning.benchmark.plan_fidelity import trial_fidelity
 from rope_planning.benchmark.report import SUCCESS_THRESHOLD, open_run
 from rope_planning.benchmark.trial_entry import count, read_entries
@@ -71,7 +72,7 @@ def trial_row(entry: dict[str, Any]) -> dict[str, Any]:
 
 def write_csv(rows: list[dict[str, Any]], out: str | Path) -> None:
     """One line per trial, columns CSV_COLUMNS (distances m, times s, force N)."""
-    with open(out, "w", newline="") as f:
+    with atomic_output(out, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
@@ -106,7 +107,7 @@ def write_ompl_log(rows: list[dict[str, Any]], manifest: dict[str, Any], out: st
             lines.append("".join(("nan" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v}")
                                  + "; " for v in values))
         lines.append(".")
-    Path(out).write_text("\n".join(lines) + "\n")
+    atomic_write_text(out, "\n".join(lines) + "\n")
 
 
 def trial_scene_file(entry: dict[str, Any], manifest: dict[str, Any], run_file: Path) -> Path:

@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.cli.arg_types import nonnegative_int, output_file, positive_float, positive_int
 from rope_planning.models.devices import resolve_device
 from rope_planning.learning.run_paths import dependency, run_info
@@ -81,7 +82,7 @@ def _report(figures: dict[str, Any], path: Path | None) -> int:
             if split in tables:
                 _print_split(split, tables[split])
     if path:
-        path.write_text(json.dumps(figures, indent=1, default=float) + "\n")
+        atomic_write_text(path, json.dumps(figures, indent=1, default=float) + "\n")
         print(f"\nwrote {path}")
     return 0
 

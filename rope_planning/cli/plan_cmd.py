@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.cli.arg_types import (
     MAX_SCENE_BYTES,
     input_file,
@@ -119,6 +120,7 @@ def replay_html(task: Task, scene: Scene, trace: TrialTrace, record: TrialRecord
     edges = [e for e in trace.tree_edges if len(e)]
     plans = [p for p in trace.planned_states if len(p) > 1]
     info = {} if record is None else {
+        **({"file": Path(record.scene_file).name} if record.scene_file else {}),
         "method": record.method,
         "outcome": outcome_html(record.success, ("" if record.success else f"{record.stop_reason}, ")
                                 + f"final distance {record.final_distance:.3f} m, {record.n_attempts} attempts, "
@@ -144,7 +146,7 @@ def plan_scene(task: Task, scene: Scene, scene_file: str | None, spec: TrialSpec
         print(f"  record: {record_path}")
     if html_path and trace is not None:
         html_path.parent.mkdir(parents=True, exist_ok=True)
-        html_path.write_text(replay_html(task, scene, trace, record))
+        atomic_write_text(html_path, replay_html(task, scene, trace, record))
         print(f"  replay: {html_path}")
     return record
 

@@ -7,6 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.benchmark.budget_trend import budget_trend, plot_trend, trend_table
 from rope_planning.benchmark.plan_fidelity import fidelity_table
 from rope_planning.benchmark.report import (
@@ -112,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
             plot_trend(trend, args.trend_plot)
             print(f"wrote {args.trend_plot}")
     if args.json:
-        args.json.write_text(json.dumps(result, indent=1) + "\n")
+        atomic_write_text(args.json, json.dumps(result, indent=1) + "\n")
         print(f"wrote {args.json}")
     run = reports[0].run
     if args.plot:

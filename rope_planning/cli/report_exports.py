@@ -9,6 +9,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.benchmark.report import plot_success_curves
 from rope_planning.benchmark.report_model import BenchmarkReport, RunHeader
 from rope_planning.benchmark.time_to_success import plot_time_to_success
@@ -75,6 +76,6 @@ def write_exports(path: Path, report: BenchmarkReport, html_out: Path | None, cs
                        _plot_svg(view, f"{task} time to success", plot_time_to_success,
                                  clock=run.budget_clock, budget_s=run.budget_s))
     html_out.parent.mkdir(parents=True, exist_ok=True)
-    html_out.write_text(page, encoding="utf-8")
+    atomic_write_text(html_out, page)
     shown = sum(r is not None for r in replays)
     print(f"wrote {html_out} ({len(page) / 1e6:.1f} MB, {shown} of {len(rows)} trials with a replay)")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.cli.arg_types import nonnegative_int, output_file, task_name
 from rope_planning.scenes import SCENE_KINDS, generate_scene
 from rope_planning.sim.mjcf_builder import export_mjcf
@@ -30,8 +31,8 @@ def run(args: argparse.Namespace) -> int:
     scene.save(args.out)
     msg = f"wrote {args.out}: {task.name}, {args.kind}, seed {args.seed}, {len(scene.obstacles)} obstacles"
     if args.mjcf:
-        args.mjcf.write_text(export_mjcf(task, scene.obstacles, scene.start, scene.goal,
-                                         model_name=args.out.stem))
+        atomic_write_text(args.mjcf, export_mjcf(task, scene.obstacles, scene.start, scene.goal,
+                                                 model_name=args.out.stem))
         msg += f"; MJCF {args.mjcf}"
     print(msg)
     return 0

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.cli.arg_types import MAX_SCENE_BYTES, host, input_file, output_file, positive_float
 from rope_planning.cli.scene_input import load_scene
 from rope_planning.errors import RopePlanningError
@@ -67,8 +68,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from rope_planning.viz import scene_html
 
-    html = scene_html(task, scene, states, fps=args.fps)
+    source = ({"file": Path(args.scene).name} if args.scene is not None
+              else {"dataset": f"{Path(args.dataset).name}, trajectory {args.trajectory}"})
+    html = scene_html(task, scene, states, fps=args.fps, info=source)
     args.html.parent.mkdir(parents=True, exist_ok=True)
-    args.html.write_text(html, encoding="utf-8")
+    atomic_write_text(args.html, html)
     print(f"wrote {args.html} ({len(html) / 1e6:.1f} MB): {what}")
     return 0

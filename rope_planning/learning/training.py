@@ -15,6 +15,7 @@ import yaml
 from torch import nn
 from tqdm import tqdm
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.errors import RopePlanningError
 from rope_planning.models.config import TrainConfig
 
@@ -115,6 +116,6 @@ def prepare_run_dir(out: str | Path, config: dict[str, Any], info: dict[str, Any
     """Create the run directory with `config.yaml` (resolved config + provenance); clears an old log."""
     run = Path(out)
     run.mkdir(parents=True, exist_ok=True)
-    (run / "config.yaml").write_text(yaml.safe_dump({"config": config, **info}, sort_keys=False))
+    atomic_write_text(run / "config.yaml", yaml.safe_dump({"config": config, **info}, sort_keys=False))
     (run / "metrics.jsonl").unlink(missing_ok=True)
     return run

@@ -23,6 +23,7 @@ import torch
 from safetensors import safe_open
 from safetensors.torch import save_file
 
+from rope_planning.atomic_files import atomic_save
 from rope_planning.errors import RopePlanningError
 from rope_planning.models.checkpoint_checks import CheckpointError, check_metadata, check_tensors
 from rope_planning.models.checkpoint_files import CHECKPOINT_NAME, checkpoint_path
@@ -69,10 +70,12 @@ def save_checkpoint(path: str | Path, kind: str, tensors: dict[str, torch.Tensor
     }
     tensors = {k: v.detach().contiguous().cpu() for k, v in tensors.items()}
     meta["sha256"] = _digest(meta, tensors)
-    tmp = p.with_name(p.name + ".tmp")
-    save_file(tensors, str(tmp), metadata={META_KEY: json.dumps(meta)})
-    tmp.chmod(0o644)  # safetensors creates the file owner-only; checkpoints are meant to be shared
-    tmp.replace(p)
+
+    def save(tmp: Path) -> None:
+        save_file(tensors, str(tmp), metadata={META_KEY: json.dumps(meta)})
+        tmp.chmod(0o644)  # safetensors creates the file owner-only; checkpoints are meant to be shared
+
+    atomic_save(p, save)
     return p
 
 

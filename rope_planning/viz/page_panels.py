@@ -8,7 +8,6 @@ being shown and the goal distance at that step: a small script reads meshcat's o
 from __future__ import annotations
 
 import html
-import json
 from collections.abc import Sequence
 
 from rope_planning.viz.meshcat_scene import (
@@ -20,6 +19,7 @@ from rope_planning.viz.meshcat_scene import (
     ROPE_GOAL_POINT_COLOR,
     TREE_COLOR,
 )
+from rope_planning.viz.script_json import script_json
 
 # (label, colour, shape) of everything a view can draw; shape: "dot", "line" or "box"
 LEGEND = {
@@ -85,7 +85,7 @@ def clock_script(fps: float, step_seconds: float, distances: Sequence[float]) ->
     Viewer), its simulated time (step x `step_seconds`) and `distances[step]` (m)."""
     return f"""
 (function() {{
-  var fps = {float(fps)}, dt = {float(step_seconds)}, dist = {json.dumps([round(float(d), 4) for d in distances])};
+  var fps = {float(fps)}, dt = {float(step_seconds)}, dist = {script_json([round(float(d), 4) for d in distances])};
   if (dist.length < 2) return;
   document.getElementById("rp-step-row").style.display = "";
   document.getElementById("rp-dist-row").style.display = "";

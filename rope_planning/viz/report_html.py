@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 from collections.abc import Sequence
 from typing import Any
 
@@ -21,6 +20,7 @@ import numpy as np
 from rope_planning.benchmark.plan_fidelity import FIDELITY_HEAD, MISSING, fidelity_rows
 from rope_planning.viz.html_export import build_scene, draw_plan
 from rope_planning.viz.page_panels import PANEL_CSS, SCENE_LEGEND, legend_html
+from rope_planning.viz.script_json import script_json
 from rope_planning.viz.static_window import static_visualizer, viewer_javascript
 
 MAX_REPLAY_FRAMES = 150  # states per trial animation (evenly thinned, first and last kept)
@@ -150,8 +150,8 @@ def report_page(title: str, header: str, report: dict[str, Any], rows: list[dict
     script = "" if first is None else f"""
 <script>{viewer_javascript()}</script>
 <script>
-var replays = {json.dumps(replays)};
-var info = {json.dumps(info)};
+var replays = {script_json(replays)};
+var info = {script_json(info)};
 var pane = document.getElementById("replay-pane");
 var viewer = new MeshCat.Viewer(pane);
 function fit() {{ viewer.set_3d_pane_size(pane.offsetWidth, pane.offsetHeight); }}  // meshcat uses the window height
@@ -162,10 +162,13 @@ function show(i) {{
     const bytes = Uint8Array.from(atob(blob), (c) => c.charCodeAt(0));
     try {{ viewer.handle_command_bytearray(bytes); }} catch (err) {{ console.error("meshcat command failed:", err); }}
   }}
-  var t = info[i];
-  document.getElementById("rp-info").innerHTML = "<b>" + t.scene + "</b> / " + t.method + ": " +
-    (t.success ? '<span class="rp-ok">success</span>' : '<span class="rp-fail">failure</span>') + "<br>" + t.text +
-    (t.note ? "<br>" + t.note : "");
+  var t = info[i], box = document.getElementById("rp-info");  // text from files: textContent only
+  var name = document.createElement("b"), word = document.createElement("span");
+  name.textContent = t.scene;
+  word.className = t.success ? "rp-ok" : "rp-fail";
+  word.textContent = t.success ? "success" : "failure";
+  box.replaceChildren(name, " / " + t.method + ": ", word, document.createElement("br"), t.text);
+  if (t.note) box.append(document.createElement("br"), t.note);
   document.querySelectorAll("tr.rp-trial").forEach((r) => r.classList.toggle("rp-current", r.dataset.i == i));
   document.body.dataset.shown = i;
 }}

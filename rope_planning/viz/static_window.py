@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 import os
 from functools import lru_cache
 from typing import Any
@@ -22,6 +21,8 @@ from typing import Any
 import meshcat
 import umsgpack
 from meshcat.servers.tree import SceneTree, find_node, walk
+
+from rope_planning.viz.script_json import script_json
 
 _VIEWER_JS = os.path.join(os.path.dirname(meshcat.__file__), "viewer", "dist", "main.min.js")
 
@@ -116,7 +117,7 @@ class StaticWindow:
 
     def get_scene(self) -> str:
         blobs = [base64.b64encode(b).decode("ascii") for b in self.commands()]
-        return _PAGE.format(title=html.escape(self.title), viewer_js=viewer_javascript(), commands=json.dumps(blobs),
+        return _PAGE.format(title=html.escape(self.title), viewer_js=viewer_javascript(), commands=script_json(blobs),
                             css=self.css, overlay=self.overlay, script=self.script)
 
     def close(self) -> None:
