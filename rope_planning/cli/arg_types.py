@@ -6,19 +6,34 @@ Each raises `argparse.ArgumentTypeError`, which the CLI prints as one line
 - numbers: `finite_float`, `positive_float`, `nonnegative_float`, `probability`, `positive_int`,
   `nonnegative_int` (NaN and +-inf are never accepted: ``float("nan")`` parses, and every
   comparison with it is False, so a later ``x <= 0`` check would let it through);
-- paths: `input_file` (an existing regular file, optionally capped in size), `output_file` (not a
-  folder; its nearest existing parent is a writable folder), `output_dir`;
+- paths: `input_file` (an existing regular file, optionally capped in size), `input_path` (a file or
+  folder read, checked by the command), `output_file` (not a folder; its nearest existing parent is a
+  writable folder), `output_dir`. They return `InputPath` / `OutputPath`, so that after parsing
+  `outputs_apart_from_inputs` can refuse an output that is one of the command's inputs (or an existing
+  file inside an input folder): `view --scene s.json --html s.json` would replace the scene;
 - names: `task_name` (a registered task), `host` (an address to listen on).
 """
 
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import math
 import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+
+_ConcretePath = type(Path())  # PosixPath or WindowsPath: what a Path subclass must derive from before 3.12
+
+
+class InputPath(_ConcretePath):
+    """A path the command reads (returned by `input_file`, `input_path`)."""
+
+
+class OutputPath(_ConcretePath):
+    """A path the command writes (returned by `output_file`, `output_dir`)."""
+
 
 MAX_SCENE_BYTES = 4_000_000  # a scene with 1,000 obstacles is ~150 kB; cap what json.loads is given
 
@@ -75,7 +90,7 @@ def input_file(max_bytes: int | None = None) -> Callable[[str], Path]:
         if max_bytes is not None and path.stat().st_size > max_bytes:
             raise argparse.ArgumentTypeError(f"{text} holds {path.stat().st_size / 1e6:.1f} MB, more than the "
                                              f"{max_bytes / 1e6:g} MB such a file may hold")
-        return path
+        return InputPath(text)
 
     check.__name__ = "input_file"
     return check
@@ -102,7 +117,7 @@ def output_file(text: str) -> Path:
             pass
     except OSError as e:
         raise argparse.ArgumentTypeError(f"cannot write {text}: {e.strerror} ({parent})") from None
-    return path
+    return OutputPath(text)
 
 
 def task_name(text: str) -> str:
@@ -139,4 +154,52 @@ def output_dir(text: str) -> Path:
             pass
     except OSError as e:
         raise argparse.ArgumentTypeError(f"cannot write into {text}: {e.strerror} ({parent})") from None
-    return path
+    return OutputPath(text)
+
+
+def input_path(text: str) -> InputPath:
+    """A file or folder the command reads (a dataset, a run, a suite); the command checks what it holds."""
+    if not text:
+        raise argparse.ArgumentTypeError("empty path")
+    return InputPath(text)
+
+
+# the files the package keeps in its folders (datasets, runs, suites, model runs): never an output's target
+RECORD_FILES = ("run.json", "trials.jsonl", "errors.jsonl", "manifest.json", "suite.json", "config.yaml",
+                "metrics.jsonl", "model.safetensors", "chunk_*.npz", "scene_*.json")
+
+
+def _flag(action: argparse.Action) -> str:
+    return action.option_strings[-1] if action.option_strings else action.metavar or action.dest.upper()
+
+
+def _paths(value: object, kind: type) -> list[Path]:
+    values = value if isinstance(value, (list, tuple)) else [value]
+    return [v for v in values if isinstance(v, kind)]
+
+
+def outputs_apart_from_inputs(args: argparse.Namespace, parser: argparse.ArgumentParser) -> str | None:
+    """One line naming the first output of the parsed command that is one of its inputs, another of its
+    outputs, or one of the
+    record files of an input folder (writing it would destroy what the command reads); None when all are
+    apart. A new file in an input folder (`report R --html R/report.html`) is allowed. `parser`: the
+    (sub)parser that parsed `args`, for the flags' names."""
+    flags = {a.dest: _flag(a) for a in parser._actions}
+    inputs = [(flags.get(k, k), p.resolve()) for k, v in vars(args).items() for p in _paths(v, InputPath)]
+    written: dict[Path, str] = {}
+    for key, value in vars(args).items():
+        for out in _paths(value, OutputPath):
+            target = out.resolve()
+            if target in written:
+                return (f"{flags.get(key, key)} {out} is also written as {written[target]}; one would replace "
+                        "the other: give each output its own path")
+            written[target] = flags.get(key, key)
+            for flag, source in inputs:
+                inside = (source.is_dir() and target.is_file() and target.is_relative_to(source)
+                          and any(fnmatch.fnmatch(target.name, pattern) for pattern in RECORD_FILES))
+                if target == source or inside:
+                    what = (f"is also an input of this command ({flag})" if target == source
+                            else f"is a record file of {flag} {source}, which this command reads")
+                    return (f"{flags.get(key, key)} {out} {what}; writing it would destroy what the command "
+                            "reads: choose another output path")
+    return None

@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 
 from rope_planning.cli import plan_cmd
-from rope_planning.cli.arg_types import output_dir
+from rope_planning.cli.arg_types import input_path, output_dir
 from rope_planning.cli.plan_cmd import add_planner_options, plan_scene, planner_config
 from rope_planning.planning.methods import make_method
 from rope_planning.planning.problem_checks import check_problem
@@ -32,7 +32,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=output_dir, default=Path("demo_out"),
                    help="output directory, relative to the working directory (default: demo_out/)")
     p.add_argument("--tasks", nargs="+", choices=DEMO_TASKS, default=list(DEMO_TASKS), help="tasks to run")
-    p.add_argument("--models-root", type=Path,
+    p.add_argument("--models-root", type=input_path,
                    help="directory holding one models directory per task (default: the shipped models, "
                         "data/models in a checkout; see rope_planning.shipped_files)")
     add_planner_options(p, budget=60.0)

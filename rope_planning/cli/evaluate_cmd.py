@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from rope_planning.atomic_files import atomic_write_text
-from rope_planning.cli.arg_types import nonnegative_int, output_file, positive_float, positive_int
+from rope_planning.cli.arg_types import input_path, nonnegative_int, output_file, positive_float, positive_int
 from rope_planning.models.devices import resolve_device
 from rope_planning.learning.run_paths import dependency, run_info
 
@@ -21,15 +21,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     kinds = p.add_subparsers(dest="model", metavar="MODEL", required=True)
 
     d = kinds.add_parser("dynamics", help="1-step / multi-step error, NLL, calibration, OOD AUROC")
-    d.add_argument("--constrained", type=Path,
+    d.add_argument("--constrained", type=input_path,
                    help="constrained dataset: AUROC of the model's uncertainty, free (0) vs constrained (1)")
     d.add_argument("--horizon", type=positive_int, default=10, help="open-loop steps of the multi-step error")
     d.set_defaults(func=run_dynamics)
 
     c = kinds.add_parser("classifier", help="accuracy, balanced accuracy, precision/recall, AUROC, ECE, "
                                             "baselines, cost per query")
-    c.add_argument("--dynamics", type=Path, help="dynamics run (default: the one it was trained with)")
-    c.add_argument("--free-data", type=Path,
+    c.add_argument("--dynamics", type=input_path, help="dynamics run (default: the one it was trained with)")
+    c.add_argument("--free-data", type=input_path,
                    help="the dynamics' training data, for the nearest-neighbour baseline (default: recorded)")
     c.add_argument("--bootstrap", type=nonnegative_int, default=1000,
                    help="trajectory-bootstrap resamples for the 95 %% intervals (0: none; default 1000)")
@@ -41,8 +41,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     r = kinds.add_parser("recovery", help="escape rate of the network's action vs a random valid action and "
                                           "a model-based choice: bootstrap CIs, exact McNemar p")
-    r.add_argument("--dynamics", type=Path, help="dynamics run (default: the one it was trained with)")
-    r.add_argument("--classifier", type=Path, help="classifier run (default: the one it was trained with)")
+    r.add_argument("--dynamics", type=input_path, help="dynamics run (default: the one it was trained with)")
+    r.add_argument("--classifier", type=input_path, help="classifier run (default: the one it was trained with)")
     r.add_argument("--states", type=positive_int, default=100, help="held-out stuck states to simulate")
     r.add_argument("--seed", type=int, default=0, help="seed of the state draw and of the sampled actions")
     r.add_argument("--no-model-based", action="store_true",
@@ -50,8 +50,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     r.set_defaults(func=run_recovery)
 
     for k in (d, c, r):
-        k.add_argument("run", type=Path, help="run directory or checkpoint")
-        k.add_argument("--data", required=True, type=Path, help="dataset directory")
+        k.add_argument("run", type=input_path, help="run directory or checkpoint")
+        k.add_argument("--data", required=True, type=input_path, help="dataset directory")
         k.add_argument("--json", type=output_file, help="also write the figures to this JSON file")
         k.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads (default 1)")
         k.add_argument("--device", default="cpu", help="torch device: cpu, cuda or cuda:N (default cpu)")

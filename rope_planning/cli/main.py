@@ -17,6 +17,7 @@ import sys
 import traceback
 from typing import NoReturn
 
+from rope_planning.cli.arg_types import outputs_apart_from_inputs
 from rope_planning.cli.termination import Terminated, sigterm_stops
 from rope_planning.cli.error_advice import cli_message
 from rope_planning.errors import RopePlanningError
@@ -109,6 +110,16 @@ def user_error_message(e: BaseException) -> str | None:
     return None
 
 
+def command_parser(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.ArgumentParser:
+    """The (sub-)subparser that parsed `args` (`train dynamics` -> the `dynamics` parser)."""
+    while True:
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        name = getattr(args, subs[0].dest, None) if subs else None
+        if name is None or name not in subs[0].choices:
+            return parser
+        parser = subs[0].choices[name]
+
+
 def run_command(args: argparse.Namespace) -> int:
     """Run the parsed command; map its exceptions to one line and an exit code."""
     prefix = f"rope-planning {args.command}"
@@ -142,9 +153,13 @@ def main(argv: list[str] | None = None) -> int:
         code = EXIT_USER_ERROR
     else:
         logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(message)s")
+        clash = outputs_apart_from_inputs(args, command_parser(parser, args))
         if not getattr(args, "func", None):
             parser.print_help()
             code = 2
+        elif clash:
+            print(f"rope-planning {args.command}: error: {clash}", file=sys.stderr)
+            code = EXIT_USER_ERROR
         else:
             code = run_command(args)
     if argv is None:

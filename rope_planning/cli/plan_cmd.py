@@ -13,6 +13,7 @@ from rope_planning.atomic_files import atomic_write_text
 from rope_planning.cli.arg_types import (
     MAX_SCENE_BYTES,
     input_file,
+    input_path,
     nonnegative_int,
     output_file,
     positive_float,
@@ -68,7 +69,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "task_config); a different task is refused")
     p.add_argument("--scene", required=True, type=input_file(MAX_SCENE_BYTES),
                    help="scene JSON file (rope-planning scene)")
-    p.add_argument("--models", type=Path,
+    p.add_argument("--models", type=input_path,
                    help="directory of trained models: DIR/dynamics, DIR/classifier, DIR/recovery (run folders of "
                         "`train --out DIR/<name>`; any may be absent if the method does not use it), or DIR/<name>"
                         ".safetensors; default: the shipped data/models/<task>")

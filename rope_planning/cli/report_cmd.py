@@ -20,7 +20,7 @@ from rope_planning.benchmark.report import (
 from rope_planning.benchmark.report_model import BenchmarkReport
 from rope_planning.benchmark.scene_table import unsolved_scenes, write_scene_csv
 from rope_planning.benchmark.time_to_success import plot_time_to_success
-from rope_planning.cli.arg_types import output_file, positive_float
+from rope_planning.cli.arg_types import input_path, output_file, positive_float
 from rope_planning.errors import RopePlanningError
 
 
@@ -37,7 +37,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "time to success; docs/benchmark.md). "
         "Several runs (the same suite at different --budget) also give a success-versus-budget table.",
     )
-    p.add_argument("runs", nargs="+", type=Path, help="benchmark --out folder(s) (or trials .jsonl files)")
+    p.add_argument("runs", nargs="+", type=input_path, help="benchmark --out folder(s) (or trials .jsonl files)")
     p.add_argument("--json", type=output_file, help="also write the full report as JSON here")
     p.add_argument("--plot", type=output_file, help="success-versus-threshold plot (.png, .svg or .pdf); one run only")
     p.add_argument("--trend-plot", type=output_file,

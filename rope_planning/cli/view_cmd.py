@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from rope_planning.atomic_files import atomic_write_text
-from rope_planning.cli.arg_types import MAX_SCENE_BYTES, host, input_file, output_file, positive_float
+from rope_planning.cli.arg_types import MAX_SCENE_BYTES, host, input_file, input_path, output_file, positive_float
 from rope_planning.cli.scene_input import load_scene
 from rope_planning.errors import RopePlanningError
 from rope_planning.scenes import Scene
@@ -25,7 +25,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         epilog="examples:\n  rope-planning view --scene scene.json --html scene.html\n"
                "  rope-planning view data/drag_cluttered --trajectory 3 --html traj3.html",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("dataset", nargs="?", type=Path, metavar="DIR", help="dataset directory (from `collect`)")
+    p.add_argument("dataset", nargs="?", type=input_path, metavar="DIR", help="dataset directory (from `collect`)")
     p.add_argument("--scene", type=input_file(MAX_SCENE_BYTES), help="scene JSON file (from `scene`)")
     p.add_argument("--trajectory", type=int, default=0, metavar="I",
                    help="trajectory index in DIR (default 0)")

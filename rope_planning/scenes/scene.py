@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.geometry.collision import CollisionWorld
 from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.geometry.sdf import scene_sdf
@@ -72,7 +73,7 @@ class Scene:
         return scene
 
     def save(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n")
+        atomic_write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
 
     @classmethod
     def load(cls, path: str | Path, validate: bool = True) -> Scene:
