@@ -28,6 +28,7 @@ from safetensors.torch import save_file
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from rope_planning.atomic_files import atomic_save, atomic_write_text  # noqa: E402
 from rope_planning.models.checkpoint import META_KEY, _digest, load_checkpoint  # noqa: E402
 
 
@@ -52,15 +53,17 @@ def _add(path: Path, fields: dict[str, str]) -> str:
     meta.pop("sha256")
     extra.update(fields, checksums_added_by="scripts/add_model_checksums.py")
     meta["sha256"] = _digest({k: v for k, v in meta.items() if k != "sha256"}, tensors)
-    tmp = path.with_name(path.name + ".tmp")
-    save_file(tensors, str(tmp), metadata={META_KEY: json.dumps(meta)})
-    tmp.chmod(0o644)
-    tmp.replace(path)
+
+    def save(tmp: Path) -> None:
+        save_file(tensors, str(tmp), metadata={META_KEY: json.dumps(meta)})
+        tmp.chmod(0o644)
+
+    atomic_save(path, save)
     config = path.parent / "config.yaml"
     if config.is_file():  # the run's config.yaml carries the same provenance
         info = yaml.safe_load(config.read_text()) or {}
         info.update(fields)
-        config.write_text(yaml.safe_dump(info, sort_keys=False))
+        atomic_write_text(config, yaml.safe_dump(info, sort_keys=False))
     print(f"{path}: added {', '.join(f'{k}={v[:16]}' for k, v in fields.items())}")
     return meta["sha256"]
 

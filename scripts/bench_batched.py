@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.models.fast_inference import fast_dynamics
 from rope_planning.planning import gated_extension
 from rope_planning.planning.batched_rrt import BatchedRrtPlanner
@@ -164,5 +165,5 @@ def batched_main(args, task, scene, dyn, clf, source: str, ref_us: float) -> int
                       if k.startswith("batched") and k.endswith("_ext_us"))
           + f"; load average after {fig['load_after'][0]:.1f}")
     if args.json:
-        args.json.write_text(json.dumps({"task": task.name, "models": source, **fig}, indent=1) + "\n")
+        atomic_write_text(args.json, json.dumps({"task": task.name, "models": source, **fig}, indent=1) + "\n")
     return 0

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.planning import ompl_quiet  # noqa: F401  (before ompl)
 from ompl import base as ob  # noqa: E402
 from ompl import control as oc  # noqa: E402
@@ -321,7 +322,7 @@ def main() -> int:
               f"(unsolved count as {args.limit:.0f} s), solved {fig[f'plan_k{k}_solved']}/{len(seeds)}", flush=True)
     if args.json:
         out = {"task": task.name, "models": source, "ranges": ranges, **fig}
-        args.json.write_text(json.dumps(out, indent=1) + "\n")
+        atomic_write_text(args.json, json.dumps(out, indent=1) + "\n")
     return 0
 
 

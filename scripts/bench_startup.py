@@ -22,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from rope_planning.atomic_files import atomic_write_text
+
 
 def cases(tmp: Path) -> list[tuple[str, list[str]]]:
     scene, page, missing = str(tmp / "s.json"), str(tmp / "s.html"), str(tmp / "missing")
@@ -72,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
             rows[name] = {"median": statistics.median(t), "min": min(t), "max": max(t)}
             print(f"| {name} | {statistics.median(t):.2f} | {min(t):.2f} | {max(t):.2f} |", flush=True)
     if args.json:
-        args.json.write_text(json.dumps(rows, indent=1) + "\n")
+        atomic_write_text(args.json, json.dumps(rows, indent=1) + "\n")
     return 0
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import psutil
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.benchmark.suites import make_suite
 from rope_planning.data import CollectConfig, collect_dataset
 from rope_planning.scenes import generate_scene
@@ -84,7 +85,7 @@ def cases(tmp: Path) -> dict[str, Callable[[int], tuple[float, float]]]:
         return _stop(proc, lambda: metrics.exists() and metrics.stat().st_size > 0)
 
     far = tmp / "far.json"  # a goal in a far corner: several attempts, not one quick plan
-    far.write_text(json.dumps({**json.loads(scene.read_text()), "goal": [0.75, -0.75, 0.015]}))
+    atomic_write_text(far, json.dumps({**json.loads(scene.read_text()), "goal": [0.75, -0.75, 0.015]}))
 
     def plan(i: int) -> tuple[float, float]:
         proc = _start(["plan", "--scene", str(far), "--method", "no-classifier", "--budget", "300",

@@ -21,6 +21,8 @@ import sys
 import time
 from pathlib import Path
 
+from rope_planning.atomic_files import atomic_write_text
+
 REPO = Path(__file__).resolve().parent.parent
 RUN_FILES = ("model.safetensors", "config.yaml", "metrics.jsonl")
 BATCH1_LIMIT_S = 1e-3  # the planner's per-query budget for the classifier
@@ -190,8 +192,8 @@ def main() -> int:
         summary["recovery_seeds_md"] = seeds_md.read_text() if seeds_md.exists() else ""
         if seeds_json.exists():
             summary["figures"]["recovery_seeds"] = json.loads(seeds_json.read_text())
-        (out / "figures.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
-        (out / "figures.md").write_text(markdown_summary(summary))
+        atomic_write_text(out / "figures.json", json.dumps(summary, indent=1, default=float) + "\n")
+        atomic_write_text(out / "figures.md", markdown_summary(summary))
         print(markdown_summary(summary))
         return 0
     caps = [f"train.max_minutes={args.minutes}"] + ([f"train.max_epochs={args.epochs}"] if args.epochs else [])
@@ -254,8 +256,8 @@ def main() -> int:
                "figures": figures,
                "recovery_seeds_md": "" if args.skip_recovery_seeds else
                (work / "recovery_seeds" / "recovery_seeds.md").read_text()}
-    (out / "figures.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
-    (out / "figures.md").write_text(markdown_summary(summary))
+    atomic_write_text(out / "figures.json", json.dumps(summary, indent=1, default=float) + "\n")
+    atomic_write_text(out / "figures.md", markdown_summary(summary))
     print(json.dumps({k: v for k, v in summary.items() if k != "figures"}, indent=1))
     print(markdown_summary(summary))
     print(f"shipped {', '.join(ship)} ({size_mb:.2f} MB) to {out}; figures in {out}/figures.json and figures.md")

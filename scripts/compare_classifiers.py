@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.data import load_dataset
 from rope_planning.errors import RopePlanningError
 from rope_planning.learning.bootstrap import TrajectoryBootstrap, interval
@@ -87,7 +88,7 @@ def main() -> int:
         return 2
     print(markdown(fig))
     if args.json:
-        args.json.write_text(json.dumps(fig, indent=1) + "\n")
+        atomic_write_text(args.json, json.dumps(fig, indent=1) + "\n")
     return 0
 
 

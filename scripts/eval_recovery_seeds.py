@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.models.classifier import load_classifier
 from rope_planning.models.dynamics import load_dynamics
 from rope_planning.learning.paired_tests import bootstrap_rate_ci, sign_flip_test
@@ -47,7 +48,7 @@ def train(args: argparse.Namespace, seed: int) -> Path:
     print("$ rope-planning " + " ".join(cmd), flush=True)
     started = time.perf_counter()
     subprocess.run([sys.executable, "-m", "rope_planning.cli.main", *cmd], check=True)
-    (run / "train_seconds.txt").write_text(f"{time.perf_counter() - started:.1f}\n")
+    atomic_write_text(run / "train_seconds.txt", f"{time.perf_counter() - started:.1f}\n")
     return run
 
 
@@ -57,7 +58,7 @@ def cached(path: Path, compute) -> dict:
     started = time.perf_counter()
     result = {k: np.asarray(v).astype(int).tolist() for k, v in compute().items()}
     result["seconds"] = round(time.perf_counter() - started, 1)
-    path.write_text(json.dumps(result) + "\n")
+    atomic_write_text(path, json.dumps(result) + "\n")
     return result
 
 
@@ -179,7 +180,7 @@ def main() -> int:
               "ceiling": ceiling, "evaluate_seconds": round(time.perf_counter() - started, 1),
               "train_seconds": {k: (r / "train_seconds.txt").read_text().strip()
                                 for k, r in runs.items() if (r / "train_seconds.txt").exists()}}
-    (args.out / "recovery_seeds.json").write_text(json.dumps(result, indent=1, default=float) + "\n")
+    atomic_write_text(args.out / "recovery_seeds.json", json.dumps(result, indent=1, default=float) + "\n")
     table = markdown(rows, pooled, base, extra, len(order))
     if base:
         table += (f"\nNetwork (seeds pooled) vs model-based chooser: {net_all.mean():.3f} vs "
@@ -190,7 +191,7 @@ def main() -> int:
                   f"{ceiling['escape_rate_any_candidate']:.3f} [{ceiling['ci_low']:.3f}, {ceiling['ci_high']:.3f}]"
                   f" (network, seeds pooled: {ceiling['escape_rate_network_same_states']:.3f}; random: "
                   f"{ceiling['escape_rate_random_same_states']:.3f}).\n")
-    (args.out / "recovery_seeds.md").write_text(table)
+    atomic_write_text(args.out / "recovery_seeds.md", table)
     print(table + f"\nwrote {args.out / 'recovery_seeds.json'}, {args.out / 'recovery_seeds.md'}")
     return 0
 

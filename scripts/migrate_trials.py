@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Any
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.benchmark.trial_entry import old_layout
 from rope_planning.benchmark.trial_log import TrialLog
 from rope_planning.errors import RopePlanningError
@@ -53,9 +53,7 @@ def migrate_file(source: Path, out: Path) -> int:
     """Write `source` in the current layout to `out` (may be `source`); returns the lines changed."""
     entries = TrialLog(source).read()
     migrated = [migrate_entry(e) for e in entries]
-    tmp = out.with_name(out.name + ".migrating")
-    tmp.write_text("".join(json.dumps(e, separators=(",", ":"), allow_nan=True) + "\n" for e in migrated))
-    os.replace(tmp, out)
+    atomic_write_text(out, "".join(json.dumps(e, separators=(",", ":"), allow_nan=True) + "\n" for e in migrated))
     return sum(a != b for a, b in zip(entries, migrated))
 
 

@@ -19,6 +19,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from rope_planning.atomic_files import atomic_save  # noqa: E402
+
 
 def plot(figures: dict, out: Path) -> None:
     fig, (ax, hist) = plt.subplots(2, 1, figsize=(4.8, 5.6), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
@@ -46,7 +48,7 @@ def plot(figures: dict, out: Path) -> None:
     hist.set_ylabel("transitions")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
+    atomic_save(out, lambda tmp: fig.savefig(tmp, dpi=110))
     plt.close(fig)
 
 

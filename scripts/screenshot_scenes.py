@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.scenes import generate_scene
 from rope_planning.sim import RopeEnv
 from rope_planning.tasks.feasibility import sample_valid_action
@@ -61,7 +62,7 @@ def check_animation(chromium: str, html_dir: Path) -> bool:
     """Screenshot a trajectory replay at two playback times; True when the rope moved between them."""
     task, scene, states = random_trajectory("dragging", SCENES["dragging"], 12)
     page = html_dir / "dragging_trajectory.html"
-    page.write_text(scene_html(task, scene, states, fps=4.0))
+    atomic_write_text(page, scene_html(task, scene, states, fps=4.0))
     shots = []
     for ms in (1200, 3200):
         png = html_dir / f"dragging_trajectory_{ms}ms.png"
@@ -90,7 +91,7 @@ def main() -> int:
         task = make_task(name)
         scene = generate_scene(task, "cluttered", seed)
         page = args.html_dir / f"{name}_scene.html"
-        page.write_text(scene_html(task, scene))
+        atomic_write_text(page, scene_html(task, scene))
         png = args.out_dir / f"{name}_scene.png"
         screenshot(args.chromium, page, png)
         print(f"{name}: seed {seed}, {len(scene.obstacles)} obstacles -> {page}, {png}")

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.data import load_dataset
 from rope_planning.errors import RopePlanningError
 from rope_planning.learning.bootstrap import TrajectoryBootstrap, interval
@@ -142,7 +143,7 @@ def run_and_print(name: str, compute: Callable[[], dict], out: Path | None) -> i
         return 2
     print(json.dumps(fig, indent=1))
     if out:
-        out.write_text(json.dumps(fig, indent=1) + "\n")
+        atomic_write_text(out, json.dumps(fig, indent=1) + "\n")
     return 0
 
 
