@@ -14,6 +14,9 @@ from pathlib import Path
 
 import pytest
 
+from rope_planning.benchmark.runner import run_benchmark
+from rope_planning.benchmark.suites import load_suite, make_suite
+from rope_planning.benchmark.trial_functions import noop_trial
 from rope_planning.atomic_files import atomic_output, atomic_save, atomic_write_text, temporary_name
 from rope_planning.cli.main import main
 from rope_planning.scenes import generate_scene
@@ -98,21 +101,28 @@ def _limited(limit: int):
 def test_a_full_disk_keeps_every_old_output_whole(scene_file, tmp_path):
     """The commands write pages, scenes, MJCF and JSON figures through a file-size limit smaller than
     what they write: each fails in one line (exit 1), and the old files are byte-identical."""
-    olds = {name: f"old {name}\n" * 3 for name in ("page.html", "scene.json", "model.xml")}
+    make_suite("dragging", tmp_path / "suite", n_scenes=1)
+    run_benchmark(load_suite(tmp_path / "suite"), ["no-classifier"], tmp_path / "run", noop_trial, "noop",
+                  budget_s=5, progress=False)
+    olds = {name: f"old {name}\n" * 3 for name in ("page.html", "scene.json", "model.xml", "report.html",
+                                                     "trials.csv", "report.json")}
     for name, text in olds.items():
         (tmp_path / name).write_text(text)
     runs = [(["view", "--scene", str(scene_file), "--html", str(tmp_path / "page.html")], 200),
             (["scene", "--task", "dragging", "--seed", "3", "--out", str(tmp_path / "scene.json")], 200),
             # the scene (~4 kB) fits, its MJCF (~9 kB) does not
             (["scene", "--task", "dragging", "--seed", "3", "--out", str(tmp_path / "new.json"),
-              "--mjcf", str(tmp_path / "model.xml")], 6000)]
+              "--mjcf", str(tmp_path / "model.xml")], 6000),
+            (["report", str(tmp_path / "run"), "--html", str(tmp_path / "report.html")], 200),
+            (["report", str(tmp_path / "run"), "--csv", str(tmp_path / "trials.csv")], 200),
+            (["report", str(tmp_path / "run"), "--json", str(tmp_path / "report.json")], 200)]
     for argv, limit in runs:
         done = subprocess.run([sys.executable, "-m", "rope_planning", *argv], capture_output=True, text=True,
                               preexec_fn=_limited(limit), timeout=300)
-        lines = done.stderr.strip().splitlines()
+        lines = [line for line in done.stderr.strip().splitlines() if "replaying trial" not in line]
         assert done.returncode == 1, done.stderr
         assert len(lines) == 1 and "error: File too large" in lines[0], done.stderr
     for name, text in olds.items():
         assert (tmp_path / name).read_text() == text
-    assert not [p.name for p in tmp_path.iterdir() if ".tmp" in p.name]
+    assert not [p.name for p in tmp_path.rglob("*") if ".tmp" in p.name]
     assert json.loads((tmp_path / "new.json").read_text())["seed"] == 3  # written whole before the MJCF failed
