@@ -41,9 +41,16 @@ def atomic_save(path: str | Path, save: Callable[[Path], Any]) -> None:
         with open(tmp, "rb") as f:
             _fsync(f.fileno())
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as e:
         tmp.unlink(missing_ok=True)
-        raise
+        _raise_naming(e, target)
+
+
+def _raise_naming(e: BaseException, target: Path) -> None:
+    """Re-raise `e`; an OSError that names no file (a full disk mid-write) is made to name `target`."""
+    if isinstance(e, OSError) and e.filename is None and e.errno is not None:
+        raise OSError(e.errno, e.strerror, str(target)) from e
+    raise e
 
 
 @contextlib.contextmanager
@@ -62,9 +69,9 @@ def atomic_output(path: str | Path, mode: str = "w", **open_kwargs: Any) -> Iter
             f.flush()
             _fsync(f.fileno())
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as e:
         tmp.unlink(missing_ok=True)
-        raise
+        _raise_naming(e, target)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:

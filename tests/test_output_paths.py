@@ -121,7 +121,7 @@ def test_a_full_disk_keeps_every_old_output_whole(scene_file, tmp_path):
                               preexec_fn=_limited(limit), timeout=300)
         lines = [line for line in done.stderr.strip().splitlines() if "replaying trial" not in line]
         assert done.returncode == 1, done.stderr
-        assert len(lines) == 1 and "error: File too large" in lines[0], done.stderr
+        assert len(lines) == 1 and "error: File too large: " in lines[0], done.stderr
     for name, text in olds.items():
         assert (tmp_path / name).read_text() == text
     assert not [p.name for p in tmp_path.rglob("*") if ".tmp" in p.name]
