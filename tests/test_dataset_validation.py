@@ -4,13 +4,16 @@ the content is wrong) is refused by `inspect` and `train` with one line naming t
 import hashlib
 import io
 import json
+import re
 import shutil
 
 import numpy as np
 import pytest
 
 from rope_planning.cli.main import main
-from rope_planning.data import CollectConfig, collect_dataset, validate_dataset
+from rope_planning.data import CollectConfig, collect_dataset, load_dataset, validate_dataset
+from rope_planning.data.dataset_format import DatasetError
+from rope_planning.data.physics_checks import gripper_moves, step_bounds
 from rope_planning.tasks import make_task
 
 
@@ -139,3 +142,195 @@ def test_clean_dataset_passes(clean, capsys):
     report = validate_dataset(clean)
     assert report.ok and report.errors == [] and report.trajectories == 4
     assert main(["inspect", str(clean)]) == 0
+
+
+# ---- physics-level consistency (rope_planning/data/physics_checks.py) ------------------------------------------
+# Chunk 1 of `clean` holds trajectories 2 and 3 (2 steps: states 0..2); row 0 is trajectory 2.
+
+def _xyz(v):
+    return [round(float(x), 4) for x in v]
+
+
+def _states(d, i=1):
+    with np.load(d / json.loads((d / "manifest.json").read_text())["chunks"][i]["file"]) as z:
+        return z["states"].astype(float), z["actions"].astype(float)
+
+
+def _inspect_line(capsys, d):
+    assert main(["inspect", str(d)]) == 1
+    return _one_error_line(capsys, "inspect")
+
+
+def _shifted(a, dz=0.0, dx=0.0):
+    return (a.reshape(*a.shape[:-1], -1, 3) + np.float32([dx, 0.0, dz])).reshape(a.shape).astype(np.float32)
+
+
+def test_every_state_shifted_by_0_3_m_is_refused_at_the_start_state(clean, tmp_path, capsys):
+    d = _copy(clean, tmp_path)
+    name = _edit_chunk(d, 1, states=lambda a: _shifted(a, dx=0.3))
+    s, _ = _states(d)
+    assert _inspect_line(capsys, d) == (
+        f"rope-planning inspect: error: {d / name}: trajectory 2 step 0 gripper 0 at {_xyz(s[0, 0, :3])} m lies "
+        f"0.3 m from its scene's start state (tolerance 3.5e-06 m)")
+
+
+def test_states_and_scene_start_shifted_together_off_the_table_are_refused(clean, tmp_path, capsys):
+    """Moving the stored scene start with the states keeps step 0 consistent; the grippers then leave
+    dragging's workspace plane (z = rope radius)."""
+    def scenes(a):
+        out = []
+        for text in a:
+            scene = json.loads(str(text))
+            scene["start"] = (np.asarray(scene["start"]).reshape(-1, 3) + [0.0, 0.0, -0.3]).ravel().tolist()
+            out.append(json.dumps(scene))
+        return np.asarray(out)
+
+    d = _copy(clean, tmp_path)
+    name = _edit_chunk(d, 1, states=lambda a: _shifted(a, dz=-0.3), scenes=scenes)
+    s, _ = _states(d)
+    assert _inspect_line(capsys, d) == (
+        f"rope-planning inspect: error: {d / name}: trajectory 2 step 0 gripper 0 at {_xyz(s[0, 0, :3])} m lies "
+        f"0.3 m outside the task's gripper workspace")
+
+
+def test_one_step_0_9_m_gripper_jump_is_refused(clean, tmp_path, capsys):
+    def jump(a):
+        a = a.copy()
+        a[0, 1:, 0] += np.float32(0.9)  # trajectory 2's gripper x from state 1 on
+        return a
+
+    d = _copy(clean, tmp_path)
+    name = _edit_chunk(d, 1, states=jump)
+    s, _ = _states(d)
+    moved = np.linalg.norm(s[0, 1, :3] - s[0, 0, :3])
+    assert moved > 0.8
+    assert _inspect_line(capsys, d) == (
+        f"rope-planning inspect: error: {d / name}: trajectory 2 step 0 gripper 0 moves {moved:.4g} m, more than "
+        f"the action bound 0.15 m")
+
+
+def test_stretched_rope_segment_is_refused(clean, tmp_path, capsys):
+    def stretch(a):
+        a = a.copy()
+        tail, prev = a[0, 1, -3:].astype(float), a[0, 1, -6:-3].astype(float)
+        a[0, 1, -3:] = prev + 1.1 * (tail - prev)  # segment 8 of trajectory 2 at step 1: +10 %
+        return a
+
+    d = _copy(clean, tmp_path)
+    name = _edit_chunk(d, 1, states=stretch)
+    s, _ = _states(d)
+    spacing = make_task("dragging").rope.spacing
+    length = np.linalg.norm(s[0, 1, -3:] - s[0, 1, -6:-3])
+    assert abs(length / spacing - 1.1) < 1e-4
+    assert _inspect_line(capsys, d) == (
+        f"rope-planning inspect: error: {d / name}: trajectory 2 step 1 rope segment 8 (points 8-9) is {length:.4g} m "
+        f"long, the rope's link length is {spacing:.4g} m (stretch {length / spacing - 1:+.3g}, limit 1.5e-05)")
+
+
+def test_gripper_that_does_not_follow_its_action_is_refused(clean, tmp_path, capsys):
+    def turn(a):
+        a = a.copy()
+        a[0, 1] = [-a[0, 1, 1], a[0, 1, 0]]  # trajectory 2's step-1 action turned 90 degrees, same length
+        return a
+
+    d = _copy(clean, tmp_path)
+    name = _edit_chunk(d, 1, actions=turn)
+    s, a = _states(d)
+    assert np.linalg.norm(a[0, 1]) > 0.01
+    moved = s[0, 2, :3] - s[0, 1, :3]
+    miss = np.linalg.norm(moved - [*a[0, 1], 0.0])
+    assert _inspect_line(capsys, d) == (
+        f"rope-planning inspect: error: {d / name}: trajectory 2 step 1 gripper 0 moves by {_xyz(moved)} m, its "
+        f"action by {_xyz([*a[0, 1], 0.0])} m ({miss:.3g} m apart, tolerance 4e-07 m)")
+
+
+def _drop_rope(a):
+    a = a.copy()
+    a[1, 2, 3:] += np.tile(np.float32([0.05, 0.0, 0.0]), (a.shape[-1] - 3) // 3)  # trajectory 3's rope at step 2
+    return a
+
+
+def _sink_rope(a):
+    a = a.copy()
+    a[1, 2, 5::3] -= np.float32(0.01)  # trajectory 3's whole rope 1 cm into the table at step 2
+    return a
+
+
+def _nan_start(a):
+    out = []
+    for text in a:
+        scene = json.loads(str(text))
+        scene["start"][4] = float("nan")  # trajectory's rope point 0 y
+        out.append(json.dumps(scene))
+    return np.asarray(out)
+
+
+PHYSICS_CASES = {  # expected: a regular expression for the rest of the line
+    "rope slid out of the gripper": (dict(states=_drop_rope), r"trajectory 3 step 2 gripper 0 is 0\.05\d* m from rope "
+                                                             r"point 0 it holds \(limit 0\.02 m\)"),
+    "rope sunk into the table": (dict(states=_sink_rope), r"trajectory 3 step 2 rope point 0 at \[.*\] m lies 0\.0\d+ "
+                                                         r"m below the table surface \+ rope radius \(z 0\.015 m, "
+                                                         r"tolerance 0\.004 m\)"),
+    "NaN in the scene's start": (dict(scenes=_nan_start), r"trajectory 2 step 0 rope point 0 at \[.*\] m lies nan m "
+                                                         r"from its scene's start state \(tolerance 3\.5e-06 m\)"),
+    "scene without a start": (dict(scenes=lambda a: np.asarray([s.replace('"start"', '"begin"') for s in a])),
+                              r"scenes\[0\] has no start state of 33 numbers"),
+}
+
+
+@pytest.mark.parametrize("case", list(PHYSICS_CASES))
+def test_other_physics_edits_are_refused(clean, tmp_path, capsys, case):
+    edit, expected = PHYSICS_CASES[case]
+    d = _copy(clean, tmp_path)
+    name = _edit_chunk(d, 1, **edit)
+    line = _inspect_line(capsys, d)
+    assert re.fullmatch(re.escape(f"rope-planning inspect: error: {d / name}: ") + expected, line), line
+
+
+def test_train_and_load_dataset_refuse_the_shifted_dataset(clean, tmp_path, capsys):
+    d = _copy(clean, tmp_path)
+    name = _edit_chunk(d, 0, states=lambda a: _shifted(a, dx=0.3))
+    assert main(["train", "dynamics", "--data", str(d), "--out", str(tmp_path / "run"), "--quiet"]) == 1
+    line = _one_error_line(capsys, "train")
+    assert f"{d / name}: trajectory 0 step 0 gripper 0" in line and "from its scene's start state" in line
+    assert not (tmp_path / "run").exists()
+    with pytest.raises(DatasetError, match="trajectory 0 step 0 gripper 0 .* from its scene's start state"):
+        load_dataset(d)
+
+
+@pytest.mark.parametrize("task_name", ["dragging", "dual"])
+def test_gripper_moves_match_the_tasks_gripper_targets(task_name):
+    """The vectorised moves the check expects are those the simulator executes (task.gripper_targets),
+    over-long actions clipped included."""
+    task = make_task(task_name)
+    rng = np.random.default_rng(0)
+    states = [task.sample_start(rng) for _ in range(8)]
+    actions = rng.uniform(-2, 2, (8, task.action_dim)) * task.action_high
+    expected = np.stack([task.gripper_targets(s, a) - task.grippers(s) for s, a in zip(states, actions)])
+    assert np.allclose(gripper_moves(task, actions), expected, atol=1e-12)
+    assert np.allclose(step_bounds(task), task.options.max_step)
+
+
+@pytest.fixture(scope="module")
+def clean_dual(tmp_path_factory):
+    out = tmp_path_factory.mktemp("validation") / "dual"
+    collect_dataset(make_task("dual"), CollectConfig("cluttered", 2, 2, seed=0, chunk_size=2), out, progress=False)
+    return out
+
+
+def test_real_dual_cluttered_dataset_passes_and_a_second_gripper_off_its_action_is_refused(clean_dual, tmp_path,
+                                                                                          capsys):
+    assert validate_dataset(clean_dual).ok
+    assert main(["inspect", str(clean_dual)]) == 0
+    capsys.readouterr()
+
+    def off(a):
+        a = a.copy()
+        a[0, 0, 3:] = -a[0, 0, 3:]  # trajectory 0's right gripper action reversed at step 0
+        return a
+
+    d = tmp_path / "dual"
+    shutil.copytree(clean_dual, d)
+    name = _edit_chunk(d, 0, actions=off)
+    line = _inspect_line(capsys, d)
+    assert line.startswith(f"rope-planning inspect: error: {d / name}: trajectory 0 step 0 gripper 1 moves by ")

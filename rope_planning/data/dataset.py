@@ -26,8 +26,9 @@ class ValidationReport:
 
 
 def validate_dataset(directory: str | Path, require_complete: bool = True) -> ValidationReport:
-    """Check the manifest, and every chunk's checksum, dtypes, shapes, finiteness, magnitudes and indices
-    (`dataset_checks`); never raises on bad chunks (an unusable manifest raises DatasetError)."""
+    """Check the manifest, and every chunk's checksum, dtypes, shapes, finiteness, magnitudes, indices and
+    physics (`dataset_checks`, `physics_checks`); never raises on bad chunks (an unusable manifest raises
+    DatasetError)."""
     directory = Path(directory)
     manifest = read_manifest(directory)
     task = manifest_task(directory, manifest)

@@ -1,6 +1,7 @@
 """What a dataset must satisfy beyond its checksums (a checksum only proves the bytes are the ones
 written, not that they make sense): the manifest's fields and types, and per chunk the arrays'
-dtypes, shapes, finiteness, plausible magnitudes and trajectory indices.
+dtypes, shapes, finiteness, plausible magnitudes and trajectory indices, then the physics of its
+states and actions (`physics_checks`: start vs scene, gripper moves vs actions, rope stretch).
 
 Every failure is one line naming the file and the field, e.g.
 ``DIR/chunk_00000.npz: states has dtype float16, expected float32``.
@@ -14,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from rope_planning.data.physics_checks import physics_problem
 from rope_planning.tasks import Task
 
 # Rope points may lie up to a rope length beyond the grippers' workspace; more than this beyond that
@@ -121,6 +123,7 @@ def chunk_problems(path: Path, arrays: dict[str, np.ndarray], entry: dict[str, A
     if (attempts < 1).any() or (_int(max_attempts) and (attempts > max_attempts).any()):
         errors.append(f"{path}: attempts holds {int(attempts.min())}..{int(attempts.max())}, expected "
                       f"1..{max_attempts}")
+    starts = []
     for i, text in enumerate(arrays["scenes"]):
         try:
             scene = json.loads(str(text))
@@ -133,4 +136,14 @@ def chunk_problems(path: Path, arrays: dict[str, np.ndarray], entry: dict[str, A
             errors.append(f"{path}: scenes[{i}] is a {scene.get('task')!r:.30} scene, the dataset's task is "
                           f"{task.name!r}")
             break
+        start = scene.get("start")
+        if (not isinstance(start, list) or len(start) != task.state_dim
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in start)):
+            errors.append(f"{path}: scenes[{i}] has no start state of {task.state_dim} numbers")
+            break
+        starts.append(start)
+    if not errors:
+        problem = physics_problem(path, arrays["states"], arrays["actions"], index,
+                                  np.asarray(starts, dtype=float).reshape(c, task.state_dim), task)
+        errors += [problem] if problem else []
     return errors

@@ -1,0 +1,153 @@
+"""Physics-level consistency of a dataset chunk: do its states describe what the simulator can have
+recorded? A chunk whose bytes, dtypes and shapes are fine (`dataset_checks`) may still hold edited
+states: every state shifted, a gripper that jumps, a rope that stretches. Checked per chunk with
+whole-array numpy, in this order, each reporting its first violation as one line naming the file,
+trajectory and step (states are numbered 0..T, step t of the actions goes from state t to t+1):
+
+1. the start state (step 0) is the start state stored in the trajectory's scene;
+2. no gripper moves further in one step than the action bound allows;
+3. each gripper moves by its recorded action (as the task clips it);
+4. the grippers lie in the task's gripper workspace (and within the task's gripper distance);
+5. each gripper holds its rope end (a dataset holds no trajectory whose rope was dropped);
+6. rope segments keep the rope model's link length (chain: inextensible; flexcomp: `sim.max_stretch`);
+7. on a table (dragging), no rope point over the table lies below its surface + the rope radius.
+
+Tolerances: 2-3x the worst value measured on real data (float32 rounding where the physics is exact),
+collected with `rope-planning collect --workers 1`: dragging free 40x20 (seed 7) and 300x20 (seed 11),
+dragging cluttered 40x20 (seed 7) and 1000x10 (seed 3), dual free 40x20 and cluttered 40x20 (seed 7)
+and 300x10 (seed 5).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from rope_planning.sim.mjcf_builder import held_points
+from rope_planning.tasks import Task
+
+# Measured worst 1.2e-6 m (dual; the scene stores its start rounded to 6 decimals).
+START_TOLERANCE = 3.5e-6  # m, a state-0 point from the scene's start point
+# Measured worst 1.4e-7 m (dual, grippers near 1 m: float32 rounding of the two states and the action).
+MOTION_TOLERANCE = 4e-7  # m, a gripper's move from its clipped action; also the slack of the workspace and step bounds
+# Measured worst 6.9e-3 m (dragging cluttered; the gripper-rope weld is a soft `connect`).
+HOLD_TOLERANCE = 0.02  # m, a gripper from the rope point it holds
+# Measured worst 4.6e-6 (dual; the chain is inextensible, this is float32 rounding of the points).
+CHAIN_STRETCH_TOLERANCE = 1.5e-5  # relative segment length change of a chain rope (1 link per segment)
+# Measured worst 1.4e-3 m below (dragging cluttered 1000x10; soft contacts let the rope sink slightly).
+TABLE_TOLERANCE = 4e-3  # m, a rope point over the table below its surface + the rope radius
+
+
+def gripper_moves(task: Task, actions: np.ndarray) -> np.ndarray:
+    """[..., A] actions -> [..., G, 3] the gripper displacements (m) they execute: the task's clipped
+    action, one block of A/G coordinates per gripper (x, y for a planar task, whose height is fixed)."""
+    g = task.n_grippers
+    per, rest = divmod(task.action_dim, g)
+    if rest or per > 3:
+        raise ValueError(f"task {task.name!r}: {task.action_dim} action numbers are not one displacement per "
+                         f"gripper ({g} grippers)")
+    clipped = task.clip_action(np.asarray(actions, dtype=float))
+    moves = np.zeros((*clipped.shape[:-1], g, 3))
+    moves[..., :per] = clipped.reshape(*clipped.shape[:-1], g, per)
+    return moves
+
+
+def step_bounds(task: Task) -> np.ndarray:
+    """[G] the longest move (m) one action gives each gripper."""
+    return np.linalg.norm(gripper_moves(task, np.asarray(task.action_high, dtype=float)), axis=-1)
+
+
+def _point_name(task: Task, j: int) -> str:
+    return f"gripper {j}" if j < task.n_grippers else f"rope point {j - task.n_grippers}"
+
+
+def _xyz(v: np.ndarray) -> list[float]:
+    return [round(float(x), 4) for x in v]
+
+
+def physics_problem(path: Path, states: np.ndarray, actions: np.ndarray, index: np.ndarray,
+                    starts: np.ndarray, task: Task) -> str | None:
+    """The first physics inconsistency of a chunk, or None. states [n, T+1, S], actions [n, T, A] (m),
+    index [n] trajectory indices, starts [n, S] the scenes' start states (m)."""
+    s, a = states.astype(np.float64), actions.astype(np.float64)
+    n, t1, _ = s.shape
+    pts = s.reshape(n, t1, -1, 3)  # [n, T+1, G+N, 3]
+    grip, rope = task.grippers(s), task.rope_points(s)  # [n, T+1, G, 3], [n, T+1, N, 3]
+
+    def first(bad: np.ndarray) -> tuple[int, ...]:
+        return tuple(int(v) for v in np.argwhere(bad)[0])
+
+    off = np.linalg.norm(pts[:, 0] - starts.reshape(n, -1, 3), axis=-1)  # [n, G+N]
+    if not (off <= START_TOLERANCE).all():  # also a NaN start
+        m, j = first(~(off <= START_TOLERANCE))
+        return (f"{path}: trajectory {int(index[m])} step 0 {_point_name(task, j)} at {_xyz(pts[m, 0, j])} m lies "
+                f"{off[m, j]:.3g} m from its scene's start state (tolerance {START_TOLERANCE:g} m)")
+    moved = np.diff(grip, axis=1)  # [n, T, G, 3]
+    length, bound = np.linalg.norm(moved, axis=-1), step_bounds(task)
+    if (length > bound + MOTION_TOLERANCE).any():
+        m, t, g = first(length > bound + MOTION_TOLERANCE)
+        return (f"{path}: trajectory {int(index[m])} step {t} gripper {g} moves {length[m, t, g]:.4g} m, more than "
+                f"the action bound {bound[g]:.4g} m")
+    miss = np.linalg.norm(moved - gripper_moves(task, a), axis=-1)  # [n, T, G]
+    if (miss > MOTION_TOLERANCE).any():
+        m, t, g = first(miss > MOTION_TOLERANCE)
+        return (f"{path}: trajectory {int(index[m])} step {t} gripper {g} moves by {_xyz(moved[m, t, g])} m, its "
+                f"action by {_xyz(gripper_moves(task, a[m, t])[g])} m ({miss[m, t, g]:.3g} m apart, tolerance "
+                f"{MOTION_TOLERANCE:g} m)")
+    lo, hi = np.asarray(task.workspace, dtype=float)
+    out = np.maximum(lo - grip, grip - hi).max(axis=-1)  # [n, T+1, G]
+    if (out > MOTION_TOLERANCE).any():
+        m, t, g = first(out > MOTION_TOLERANCE)
+        return (f"{path}: trajectory {int(index[m])} step {t} gripper {g} at {_xyz(grip[m, t, g])} m lies "
+                f"{out[m, t, g]:.3g} m outside the task's gripper workspace")
+    if task.max_gripper_distance is not None and task.n_grippers == 2:
+        apart = np.linalg.norm(grip[..., 0, :] - grip[..., 1, :], axis=-1)  # [n, T+1]
+        limit = task.max_gripper_distance + MOTION_TOLERANCE
+        if (apart > limit).any():
+            m, t = first(apart > limit)
+            return (f"{path}: trajectory {int(index[m])} step {t} grippers are {apart[m, t]:.4g} m apart, more than "
+                    f"the task's {task.max_gripper_distance:.4g} m")
+    held = held_points(task)
+    gap = np.linalg.norm(grip - rope[:, :, held], axis=-1)  # [n, T+1, G]
+    if (gap > HOLD_TOLERANCE).any():
+        m, t, g = first(gap > HOLD_TOLERANCE)
+        return (f"{path}: trajectory {int(index[m])} step {t} gripper {g} is {gap[m, t, g]:.3g} m from rope point "
+                f"{held[g]} it holds (limit {HOLD_TOLERANCE:g} m)")
+    problem = _stretch_problem(path, rope, index, task)
+    return problem or _table_problem(path, rope, index, task)
+
+
+def _stretch_problem(path: Path, rope: np.ndarray, index: np.ndarray, task: Task) -> str | None:
+    """Segment lengths against the link length: a chain of one link per segment keeps it exactly, one
+    of k links per segment never exceeds it (a bent segment is shorter), a flexcomp within max_stretch."""
+    spacing = task.rope.spacing
+    stretch = np.linalg.norm(np.diff(rope, axis=2), axis=-1) / spacing - 1.0  # [n, T+1, N-1]
+    if task.sim.rope_model == "flexcomp":
+        limit, bad = task.sim.max_stretch, np.abs(stretch) > task.sim.max_stretch
+    else:
+        limit = CHAIN_STRETCH_TOLERANCE
+        bad = (np.abs(stretch) if task.sim.links_per_segment == 1 else stretch) > limit
+    if not bad.any():
+        return None
+    m, t, k = (int(v) for v in np.argwhere(bad)[0])
+    return (f"{path}: trajectory {int(index[m])} step {t} rope segment {k} (points {k}-{k + 1}) is "
+            f"{spacing * (1 + stretch[m, t, k]):.4g} m long, the rope's link length is {spacing:.4g} m (stretch "
+            f"{stretch[m, t, k]:+.3g}, limit {limit:g})")
+
+
+def _table_problem(path: Path, rope: np.ndarray, index: np.ndarray, task: Task) -> str | None:
+    """Rope points over the table (2 radii inside its edge; beyond it the rope may hang down) below the
+    surface + radius."""
+    floor, half = task.floor_height(), task.table_half_size
+    if floor is None or half is None:
+        return None
+    surface = floor + task.rope.radius
+    over = np.abs(rope[..., :2]).max(axis=-1) <= half - 2 * task.rope.radius
+    bad = over & (rope[..., 2] < surface - TABLE_TOLERANCE)  # [n, T+1, N]
+    if not bad.any():
+        return None
+    m, t, k = (int(v) for v in np.argwhere(bad)[0])
+    return (f"{path}: trajectory {int(index[m])} step {t} rope point {k} at {_xyz(rope[m, t, k])} m lies "
+            f"{surface - rope[m, t, k, 2]:.3g} m below the table surface + rope radius (z {surface:g} m, "
+            f"tolerance {TABLE_TOLERANCE:g} m)")
