@@ -22,7 +22,6 @@ refused. A worker process that dies (segfault, os._exit, out-of-memory kill) is 
 from __future__ import annotations
 
 import dataclasses
-import fcntl
 import json
 import logging
 import os
@@ -30,8 +29,8 @@ import signal
 import socket
 import time
 import traceback
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections import Counter
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -43,9 +42,11 @@ from rope_planning.benchmark.run_header import now as _now
 from rope_planning.benchmark.suites import Suite
 from rope_planning.benchmark.trial_functions import (TrialFunction, describe_trial_function, run_trial_function,
                                                      trial_budget_clock, trial_planner_config)
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.benchmark.trial_log import TrialLog
-from rope_planning.errors import OutputFolderError, RopePlanningError
+from rope_planning.errors import RopePlanningError
 from rope_planning.parallel import BackendConfig, WorkerDied
+from rope_planning.run_folders import BENCHMARK_RUN, claim_output_folder, locked
 
 if TYPE_CHECKING:  # the planner is imported where trials are planned, so `report` starts without it
     from rope_planning.planning.config import PlannerConfig
@@ -108,6 +109,40 @@ def plan_trials(suite: Suite, methods: Sequence[str], budget_s: float, seed: int
     return jobs
 
 
+def own_trials(entries: list[dict[str, Any]], file: Path, header: dict[str, Any],
+               scene_ids: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """The entries of a run's trials file that the run itself wrote: those of its task, budget and
+    trial seeds (`trial_seed` of its seed and a scene's index; with `scene_ids`, the suite's scenes in
+    order: only those scenes, each with its own seed). Lines of another task or suite (appended by
+    hand, or by an edited shared folder) are left out, and a warning says how many.
+    `header`: the run.json (task, budget_s, seed, n_scenes); {} keeps every entry."""
+    header = header if isinstance(header, dict) else {}
+    task, budget, seed, n = (header.get(k) for k in ("task", "budget_s", "seed", "n_scenes"))
+    by_scene = {s: trial_seed(seed, i) for i, s in enumerate(scene_ids)} \
+        if type(seed) is int and scene_ids is not None else None
+    any_scene = {trial_seed(seed, i) for i in range(min(n, 100_000))} if type(seed) is int and type(n) is int \
+        else None
+
+    def foreign(e: dict[str, Any]) -> str | None:
+        scene, trial = e.get("scene"), e.get("seed")
+        if task is not None and "task" in e and e["task"] != task:
+            return f"of task {str(e['task'])[:40]!r}"
+        if by_scene is not None and (not isinstance(scene, str) or scene not in by_scene):
+            return "of scenes not in the suite"
+        seeds = {by_scene[scene]} if by_scene is not None else any_scene
+        if seeds is not None and "seed" in e and (type(trial) is not int or trial not in seeds):
+            return "with another scene seed"
+        if budget is not None and "budget_s" in e and e["budget_s"] != budget:
+            return "with another budget"
+        return None
+
+    why = Counter(r for r in map(foreign, entries) if r)
+    if why:
+        log.warning("%s: ignored %d trials of another task or suite (%s)", file, sum(why.values()),
+                    ", ".join(f"{count} {reason}" for reason, count in why.items()))
+    return [e for e in entries if foreign(e) is None]
+
+
 def _jsonable(value: Any) -> Any:
     if isinstance(value, dict):
         return {str(k): _jsonable(v) for k, v in value.items()}
@@ -129,8 +164,8 @@ def _note_running(running_dir: str | None, job: TrialJob) -> Path | None:
         return None
     note = Path(running_dir) / f"{os.getpid()}.json"
     try:
-        note.write_text(json.dumps({"scene": job.scene_id, "method": job.spec.method, "seed": job.spec.seed,
-                                    "scene_path": job.scene_path, "started": _now()}))
+        atomic_write_text(note, json.dumps({"scene": job.scene_id, "method": job.spec.method, "seed": job.spec.seed,
+                                            "scene_path": job.scene_path, "started": _now()}))
     except OSError:
         return None
     return note
@@ -156,7 +191,7 @@ def _execute(fn: TrialFunction, job: TrialJob) -> dict[str, Any]:
         import tempfile
 
         scene_path = os.path.join(tempfile.mkdtemp(prefix="rope_scene_"), f"{job.scene_id}.json")
-        Path(scene_path).write_text(job.scene_json)
+        atomic_write_text(scene_path, job.scene_json)
     where = f"{socket.gethostname()}:{os.getpid()}"
     t0 = time.perf_counter()
     try:
@@ -171,16 +206,6 @@ def _execute(fn: TrialFunction, job: TrialJob) -> dict[str, Any]:
             "worker": where,
         }
     return {"ok": True, "record": record, "wall_s": time.perf_counter() - t0, "worker": where}
-
-
-@contextmanager
-def _locked(out: Path) -> Iterator[None]:
-    with open(out / ".lock", "w") as lock:
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise RopePlanningError(f"{out} is in use by another benchmark run") from None
-        yield
 
 
 def _how_it_died(code: int | None) -> str:
@@ -245,8 +270,7 @@ def run_benchmark(
     if not budget_s >= 0 or budget_s == float("inf"):
         raise RopePlanningError(f"budget must be a finite number of seconds >= 0, got {budget_s}")
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise OutputFolderError(f"{out} is a file; a benchmark run needs a directory", out, "directory")
+    claim_output_folder(out, BENCHMARK_RUN)  # before anything is created: a refused folder stays as it was
     jobs = plan_trials(suite, methods, budget_s, seed, max_scenes, trial_planner_config(trial_fn))
     asked = {
         "task": suite.task,
@@ -263,7 +287,7 @@ def run_benchmark(
     }
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    with _locked(out):
+    with locked(out, "benchmark run"):
         manifest = merge_header(out, asked, (TRIALS_FILE, ERRORS_FILE))
         log_, errors = TrialLog(out / TRIALS_FILE), TrialLog(out / ERRORS_FILE)
         log_.repair()
@@ -271,7 +295,8 @@ def run_benchmark(
         running = out / RUNNING_DIR
         running.mkdir(exist_ok=True)
         _report_stale_notes(out, running)
-        done = {(e["scene"], e["method"]) for e in log_.read()}
+        own = own_trials(log_.read(), log_.path, manifest, suite.scene_ids)
+        done = {(e["scene"], e["method"]) for e in own}
         todo = [s for s in jobs if s.key not in done]
         session = {
             "started": _now(),

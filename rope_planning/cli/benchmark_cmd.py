@@ -14,6 +14,7 @@ from rope_planning.cli.arg_types import nonnegative_int, output_dir, positive_fl
 from rope_planning.cli.planner_options import add_config_options, resolve_planner_config
 from rope_planning.errors import RopePlanningError
 from rope_planning.cli.backend_options import add_backend_arguments, backend_config
+from rope_planning.run_folders import BENCHMARK_RUN, claim_output_folder
 from rope_planning.shipped_files import resolve_suite
 from rope_planning.tasks import task_names
 
@@ -48,7 +49,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--seed", type=nonnegative_int, default=0,
                    help="run seed: every method gets the same seed on a scene")
-    p.add_argument("--out", required=True, type=output_dir, help="run folder (created, or resumed if it exists)")
+    p.add_argument("--out", required=True, type=output_dir,
+                   help="run folder: new or empty (created), or a benchmark run folder (resumed)")
     p.add_argument(
         "--max-scenes",
         type=int,
@@ -90,6 +92,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    claim_output_folder(args.out, BENCHMARK_RUN)  # before the suite and models load (run_benchmark checks again)
     args.suite = resolve_suite(args.suite)
     suite = load_suite(args.suite)
     if args.task is not None and suite.task != args.task:

@@ -37,7 +37,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="probability of repeating the previous action (default: the task's repeat_prob, or "
                         "repeat_prob_cluttered in cluttered scenes)")
     add_backend_arguments(p)
-    p.add_argument("--out", required=True, type=output_dir, help="dataset folder (created, or resumed)")
+    p.add_argument("--out", required=True, type=output_dir,
+                   help="dataset folder: new or empty (created), or a dataset (resumed)")
     p.set_defaults(func=run_collect)
 
     q = sub.add_parser("inspect", help="validate a dataset (checksums, shapes, finite values) and summarise it")

@@ -12,6 +12,7 @@ from rope_planning.models.checkpoint_files import CHECKPOINT_NAME
 from rope_planning.errors import RopePlanningError
 from rope_planning.models.config import config_to_dict, load_config, preset_names
 from rope_planning.models.devices import resolve_device
+from rope_planning.run_folders import TRAINING_RUN, claim_output_folder
 
 
 def _common(p: argparse.ArgumentParser, default_preset: str) -> None:
@@ -61,6 +62,12 @@ def _load_config(kind: str, args: argparse.Namespace):
                                 f"({where})") from None
 
 
+def _check_out(args: argparse.Namespace) -> None:
+    """Refuse an unusable --out (run_folders) before the data and models are loaded; whether it holds
+    this same run is decided once they are (`_claim`)."""
+    claim_output_folder(args.out, TRAINING_RUN, args.overwrite)
+
+
 def _done(kind: str, out: Path, result, started: float) -> int:
     size = (out / CHECKPOINT_NAME).stat().st_size / 1e6
     print(f"trained {kind}: best epoch {result.best_epoch} of {result.epochs}, validation loss "
@@ -80,6 +87,7 @@ def _claim(args: argparse.Namespace, kind: str, data, config, **dependencies) ->
 
 
 def run_dynamics(args: argparse.Namespace) -> int:
+    _check_out(args)
     import torch  # lazy: --help and the other commands start without torch
 
     from rope_planning.learning.dynamics_training import train_dynamics
@@ -98,6 +106,7 @@ def run_dynamics(args: argparse.Namespace) -> int:
 
 
 def run_classifier(args: argparse.Namespace) -> int:
+    _check_out(args)
     import torch  # lazy: --help and the other commands start without torch
 
     from rope_planning.learning.classifier_training import train_classifier
@@ -121,6 +130,7 @@ def run_classifier(args: argparse.Namespace) -> int:
 
 
 def run_recovery(args: argparse.Namespace) -> int:
+    _check_out(args)
     import torch  # lazy: --help and the other commands start without torch
 
     from rope_planning.models.classifier import load_classifier

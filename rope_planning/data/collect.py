@@ -18,9 +18,11 @@ from typing import Any
 
 import numpy as np
 
-from rope_planning.data.dataset_format import (FORMAT_NAME, FORMAT_VERSION, DatasetError, DatasetFolderError,
-                                               DatasetShrinkError, read_manifest, write_chunk, write_manifest)
+from rope_planning.data.dataset_format import (FORMAT_NAME, FORMAT_VERSION, MANIFEST, DatasetError,
+                                               DatasetFolderError, DatasetShrinkError, read_manifest, write_chunk,
+                                               write_manifest)
 from rope_planning.parallel import BackendConfig
+from rope_planning.run_folders import DATASET, claim_output_folder, locked
 from rope_planning.scenes import SCENE_KINDS, generate_scene
 from rope_planning.tasks.feasibility import sample_valid_action
 from rope_planning.sim.mjcf_builder import build_mjcf
@@ -142,13 +144,20 @@ def _resume_manifest(out: Path, fresh: dict[str, Any]) -> dict[str, Any]:
 def collect_dataset(task: Task, cfg: CollectConfig, out: str | Path, backend: BackendConfig | None = None,
                     progress: bool = True) -> dict[str, Any]:
     """Collect (or resume collecting) a dataset into `out`, chunks in parallel as `backend` says
-    (default: one local process); returns the final manifest."""
+    (default: one local process); returns the final manifest. `out` must be new, empty or hold a
+    dataset (`run_folders.claim_output_folder`); a second run on it while this one works is refused."""
     backend = backend or BackendConfig()
-
     out = Path(out)
+    claim_output_folder(out, DATASET)  # before anything is created: a refused folder stays as it was
     out.mkdir(parents=True, exist_ok=True)
+    with locked(out, "collect run"):
+        return _collect_into(task, cfg, out, backend, progress)
+
+
+def _collect_into(task: Task, cfg: CollectConfig, out: Path, backend: BackendConfig,
+                  progress: bool) -> dict[str, Any]:
     manifest = new_manifest(task, cfg)
-    if (out / "manifest.json").exists():
+    if (out / MANIFEST).exists():
         manifest = _resume_manifest(out, manifest)
     else:
         write_manifest(out, manifest)

@@ -10,6 +10,7 @@ import yaml
 
 from rope_planning.errors import OutputFolderError, RopePlanningError
 from rope_planning.models.checkpoint_files import checkpoint_path
+from rope_planning.run_folders import TRAINING_RUN, claim_output_folder
 
 
 def resolve_run(path: str | Path) -> Path:
@@ -94,23 +95,20 @@ def claim_run_dir(out: str | Path, identity: dict[str, Any], overwrite: bool = F
     - "restart": OUT holds this same run without a checkpoint (killed while training): train again.
 
     Anything else non-empty (another run, or a folder that is no run) is refused with one line
-    (`OutputFolderError`).
+    (`OutputFolderError`); so are the folders `run_folders.claim_output_folder` never gives out
+    (the filesystem root, the home folder, the checkout, a dataset or benchmark run), even with `overwrite`.
     """
     run = Path(out)
-    if run.exists() and not run.is_dir():
-        raise OutputFolderError(f"{run} is a file; a training run needs a directory", run, "directory")
-    if not run.exists() or not any(run.iterdir()):
+    if claim_output_folder(run, TRAINING_RUN, overwrite) == "new":
         return "new"
     if overwrite:
         for name in RUN_FILES:
             (run / name).unlink(missing_ok=True)
         return "overwrite"
     config_file = run / "config.yaml"
-    if not config_file.is_file():
-        raise OutputFolderError(f"{run} is not empty and holds no training run", run, "empty_or_overwrite")
     try:
         info = yaml.safe_load(config_file.read_text()) or {}
-    except yaml.YAMLError:
+    except (yaml.YAMLError, OSError, UnicodeDecodeError):
         info = None
     if not isinstance(info, dict):
         raise OutputFolderError(f"{config_file}: unreadable run config", config_file, "another_or_overwrite")
