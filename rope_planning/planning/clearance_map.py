@@ -8,7 +8,9 @@ a cell centre farther than radius + half a cell diagonal from every obstacle pro
 free, one nearer than radius - half diagonal proves it blocked, and only the few points in cells in
 between are checked exactly, against only the primitives that can reach them. A move shorter than the
 start cell's clearance (minus the radius), or one whose start and target clearances together prove
-the segment free, needs no path check at all.
+the segment free, needs no path check at all. Each primitive is evaluated only on the cells within
+`distance_cap` of its bounding box (the cap proves any move from a farther cell free), and the per-cell
+"which primitives are near" bitmask takes any number of primitives, in int64 words of WORD_BITS.
 """
 
 from __future__ import annotations
@@ -17,9 +19,12 @@ import math
 
 import numpy as np
 
-from rope_planning.geometry.obstacles import Obstacle, all_primitives
+from rope_planning.geometry.obstacles import Obstacle, Primitive, all_primitives
 from rope_planning.geometry.sdf import primitive_sdf
 from rope_planning.tasks.base import Task
+
+WORD_BITS = 62  # primitives per int64 word of the per-cell "near" bitmask
+
 
 class ClearanceMap:
     """Swept-sphere collision checks of gripper moves among `obstacles`, vectorised over candidates."""
@@ -46,22 +51,60 @@ class ClearanceMap:
         self._zero_action = np.zeros(task.action_dim)
         self._state_map = None if self._targets_map is None else self._affine_in_state()
         self.primitives = all_primitives(self.obstacles)
-        if len(self.primitives) > 62:
-            raise ValueError(f"ClearanceMap supports up to 62 obstacle primitives, got {len(self.primitives)}")
-        # per cell: bit j set when primitive j may come within `radius` of a point of the cell
-        self.near = np.zeros(self.shape, dtype=np.int64)
         self.blocked = np.zeros(self.shape, dtype=bool)
-        # per cell: a lower bound (m) on the signed distance of every point of the cell
-        self.min_distance = np.full(self.shape, np.inf, dtype=np.float32)
         self.half_diag = 0.5 * resolution * np.sqrt(3.0)
-        if self.primitives:
-            axes = [self.lo[i] + (np.arange(self.shape[i]) + 0.5) * resolution for i in range(3)]
-            centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
-            for j, prim in enumerate(self.primitives):
-                d = primitive_sdf(centres, prim)
-                self.blocked |= d < self.radius - self.half_diag
-                self.near[d <= self.radius + self.half_diag] |= 1 << j
-                np.minimum(self.min_distance, d - self.half_diag, out=self.min_distance)
+        # per cell: a lower bound (m) on the signed distance of every point of the cell, capped at a distance
+        # that already proves every move from the cell free (so each primitive is evaluated near itself only)
+        self.distance_cap = 1.25 * (max_len * np.sqrt(3.0) + self.radius) + 2.0 * resolution
+        self.min_distance = np.full(self.shape, self.distance_cap, dtype=np.float32)
+        self._axes = [self.lo[i] + (np.arange(self.shape[i]) + 0.5) * resolution for i in range(3)]
+        near_parts = [self._add_primitive(prim) for prim in self.primitives]
+        # per cell, one int64 word per WORD_BITS primitives: bit b set when the word's primitive b may come
+        # within `radius` of a point of the cell. One word spans the grid; more (over WORD_BITS primitives)
+        # each span only the box around their primitives, taken in x order so the boxes stay small.
+        self.words: list[tuple[list[Primitive], np.ndarray, np.ndarray]] = []  # (primitives, lo index [3], bits)
+        order = sorted(range(len(self.primitives)), key=lambda j: float(self.primitives[j].pos[0]))
+        for start in range(0, len(order), WORD_BITS):
+            members = order[start: start + WORD_BITS] if len(order) > WORD_BITS else list(range(len(order)))
+            parts = [near_parts[j] for j in members if near_parts[j] is not None]
+            if len(order) <= WORD_BITS or not parts:
+                lo_idx, hi_idx = np.zeros(3, dtype=int), self.shape.copy()
+            else:
+                lo_idx = np.min([p[0] for p in parts], axis=0)
+                hi_idx = np.max([p[0] + p[1].shape for p in parts], axis=0)
+            bits = np.zeros(hi_idx - lo_idx, dtype=np.int64)
+            for b, j in enumerate(members):
+                if near_parts[j] is not None:
+                    at, mask = near_parts[j][0] - lo_idx, near_parts[j][1]
+                    bits[tuple(slice(at[i], at[i] + mask.shape[i]) for i in range(3))][mask] |= 1 << b
+            self.words.append(([self.primitives[j] for j in members], lo_idx, bits))
+
+    def _add_primitive(self, prim: Primitive) -> tuple[np.ndarray, np.ndarray] | None:
+        """Fold `prim` into `blocked` and `min_distance` over the cells within the distance cap of its
+        bounding box; -> (lo index [3], bool mask) of the cells it may come within `radius` of (None: none)."""
+        if prim.kind == "box":
+            c, s = abs(math.cos(prim.yaw)), abs(math.sin(prim.yaw))
+            hx, hy, hz = prim.size
+            half = np.array([c * hx + s * hy, s * hx + c * hy, hz])
+        else:
+            half = np.array([prim.size[0], prim.size[0], prim.size[1]])
+        reach = half + self.distance_cap + self.half_diag + self.resolution
+        lo_idx = np.clip(np.floor((prim.pos - reach - self.lo) / self.resolution).astype(int), 0, self.shape)
+        hi_idx = np.clip(np.ceil((prim.pos + reach - self.lo) / self.resolution).astype(int) + 1, 0, self.shape)
+        if np.any(hi_idx <= lo_idx):
+            return None
+        window = tuple(slice(lo_idx[i], hi_idx[i]) for i in range(3))
+        centres = np.stack(np.meshgrid(*(self._axes[i][window[i]] for i in range(3)), indexing="ij"), axis=-1)
+        d = primitive_sdf(centres, prim)
+        self.blocked[window] |= d < self.radius - self.half_diag
+        np.minimum(self.min_distance[window], d - self.half_diag, out=self.min_distance[window])
+        near = d <= self.radius + self.half_diag
+        if not near.any():
+            return None
+        found = np.nonzero(near)
+        first = np.array([f.min() for f in found])
+        last = np.array([f.max() for f in found]) + 1
+        return lo_idx + first, near[tuple(slice(first[i], last[i]) for i in range(3))]
 
     def points_blocked(self, points: np.ndarray) -> np.ndarray:
         """[N, 3] -> [N] bool: a gripper sphere centred there touches an obstacle."""
@@ -69,18 +112,26 @@ class ClearanceMap:
             return np.zeros(len(points), dtype=bool)
         idx = np.floor((points - self.lo) / self.resolution).astype(int)
         inside = np.all((idx >= 0) & (idx < self.shape), axis=-1)
-        idx = np.clip(idx, 0, self.shape - 1)
-        cell = (idx[:, 0], idx[:, 1], idx[:, 2])
-        blocked = self.blocked[cell] & inside
-        near = np.where(inside, self.near[cell], (1 << len(self.primitives)) - 1)
-        near[blocked] = 0
-        unsure = np.flatnonzero(near)
-        if len(unsure):
-            mask = near[unsure]
-            for j in range(len(self.primitives)):
-                hit = unsure[(mask >> j) & 1 == 1]
-                if len(hit):
-                    blocked[hit] |= primitive_sdf(points[hit], self.primitives[j]) < self.radius
+        clipped = np.clip(idx, 0, self.shape - 1)
+        blocked = self.blocked[clipped[:, 0], clipped[:, 1], clipped[:, 2]] & inside
+        for prims, lo_idx, bits in self.words:
+            all_bits = (1 << len(prims)) - 1
+            if bits.shape == tuple(self.shape):  # the word spans the grid
+                near = np.where(inside, bits[clipped[:, 0], clipped[:, 1], clipped[:, 2]], all_bits)
+            else:
+                rel = idx - lo_idx
+                in_word = inside & np.all((rel >= 0) & (rel < bits.shape), axis=-1)
+                rel = np.clip(rel, 0, np.array(bits.shape) - 1)
+                near = np.where(in_word, bits[rel[:, 0], rel[:, 1], rel[:, 2]], np.where(inside, 0, all_bits))
+            near[blocked] = 0
+            unsure = np.flatnonzero(near)
+            if len(unsure):
+                mask = near[unsure]
+                present = int(np.bitwise_or.reduce(mask))
+                for b, prim in enumerate(prims):
+                    if present >> b & 1:
+                        hit = unsure[(mask >> b) & 1 == 1]
+                        blocked[hit] |= primitive_sdf(points[hit], prim) < self.radius
         return blocked
 
     def _affine_targets(self) -> np.ndarray | None:
