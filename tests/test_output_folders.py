@@ -2,7 +2,6 @@
 one holding a run of the same kind (resumed); anything else refused in one line before anything is
 written, and the filesystem root, the home folder and the checkout refused even with --overwrite."""
 
-import json
 import os
 import shutil
 from pathlib import Path
@@ -16,6 +15,7 @@ from rope_planning.tasks import make_task
 
 QUICK = Path(__file__).resolve().parents[1] / "data" / "suites" / "dragging_quick"
 TINY = ["hidden=[8]", "train.max_epochs=1", "train.batch_size=16", "ensemble_size=2"]
+WHAT = {"benchmark": "benchmark run", "collect": "dataset", "train": "training run"}
 WRITTEN = ("run.json", "trials.jsonl", "errors.jsonl", ".lock", ".running", "manifest.json", "chunk_00000.npz",
            "config.yaml", "metrics.jsonl", "model.safetensors")
 
@@ -60,8 +60,7 @@ def test_filesystem_root_is_refused_before_anything_is_written(command, tmp_path
     # --data does not exist: the folder is refused before the dataset would be read
     assert main(_commands("/", tmp_path / "no_data")[command]) == 1
     assert _err(capsys) == [f"rope-planning {command}: error: / is the filesystem root, never the folder of a "
-                            f"{'benchmark run' if command == 'benchmark' else 'dataset' if command == 'collect' else 'training run'}"
-                            "; choose another --out"]
+                            f"{WHAT[command]}; choose another --out"]
     assert {name for name in WRITTEN if os.path.lexists(os.path.join("/", name))} == before
 
 
