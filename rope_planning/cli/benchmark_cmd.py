@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from rope_planning.benchmark.runner import ERRORS_FILE, TRIALS_FILE, run_benchmark
 from rope_planning.benchmark.suites import FULL_SUITE_SIZE, SUITE_FIRST_SEED, load_suite, make_suite
 from rope_planning.benchmark.trial_functions import BUILTIN_TRIALS, resolve_trial_function
 from rope_planning.models.devices import resolve_device
-from rope_planning.cli.arg_types import nonnegative_int, output_dir, positive_float, positive_int, task_name
+from rope_planning.cli.arg_types import input_path, nonnegative_int, output_dir, positive_float, positive_int, task_name
 from rope_planning.cli.planner_options import add_config_options, resolve_planner_config
 from rope_planning.errors import RopePlanningError
 from rope_planning.cli.backend_options import add_backend_arguments, backend_config
@@ -32,7 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--task", type=task_name, default=None,
         help=f"task name ({', '.join(task_names())}); default: the suite's own task; a different task is refused"
     )
-    p.add_argument("--suite", required=True, type=Path,
+    p.add_argument("--suite", required=True, type=input_path,
                    help="suite folder (e.g. data/suites/dragging), or the name of a shipped suite (dragging, "
                         "dragging_quick, dual, dual_quick: found from any directory, see rope_planning.shipped_files)")
     p.add_argument(

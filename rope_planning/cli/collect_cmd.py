@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rope_planning.cli.arg_types import nonnegative_int, output_dir, positive_int, probability, task_name
+from rope_planning.cli.arg_types import input_path, nonnegative_int, output_dir, positive_int, probability, task_name
 from rope_planning.data import CollectConfig, collect_dataset, load_dataset, validate_dataset
 from rope_planning.data.dataset_format import read_manifest
 from rope_planning.cli.backend_options import add_backend_arguments, backend_config
@@ -42,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_collect)
 
     q = sub.add_parser("inspect", help="validate a dataset (checksums, shapes, finite values) and summarise it")
-    q.add_argument("directory", type=Path, help="dataset directory (from `collect`)")
+    q.add_argument("directory", type=input_path, help="dataset directory (from `collect`)")
     q.add_argument("--json", action="store_true", help="print the summary as JSON")
     q.set_defaults(func=run_inspect)
 

@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from rope_planning.cli.arg_types import output_dir, positive_int
+from rope_planning.cli.arg_types import input_path, output_dir, positive_int
 from rope_planning.learning.run_paths import claim_run_dir, resolve_run, run_identity
 from rope_planning.models.checkpoint_files import CHECKPOINT_NAME
 from rope_planning.errors import RopePlanningError
@@ -16,7 +16,7 @@ from rope_planning.run_folders import TRAINING_RUN, claim_output_folder
 
 
 def _common(p: argparse.ArgumentParser, default_preset: str) -> None:
-    p.add_argument("--data", required=True, type=Path, help="dataset directory (rope-planning collect)")
+    p.add_argument("--data", required=True, type=input_path, help="dataset directory (rope-planning collect)")
     p.add_argument("--out", required=True, type=output_dir,
                    help="run directory to write; must be empty, or hold this same run (same data and config: "
                         "nothing to do, or retrained if it was killed), unless --overwrite")
@@ -41,12 +41,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     d.set_defaults(func=run_dynamics)
     c = kinds.add_parser("classifier", help="reliability classifier on constrained data")
     _common(c, "classifier")
-    c.add_argument("--dynamics", required=True, type=Path, help="dynamics run (or checkpoint) to label with")
+    c.add_argument("--dynamics", required=True, type=input_path, help="dynamics run (or checkpoint) to label with")
     c.set_defaults(func=run_classifier)
     r = kinds.add_parser("recovery", help="recovery network on constrained data")
     _common(r, "recovery")
-    r.add_argument("--dynamics", required=True, type=Path, help="dynamics run")
-    r.add_argument("--classifier", required=True, type=Path, help="classifier run")
+    r.add_argument("--dynamics", required=True, type=input_path, help="dynamics run")
+    r.add_argument("--classifier", required=True, type=input_path, help="classifier run")
     r.set_defaults(func=run_recovery)
 
 
