@@ -224,7 +224,7 @@ def test_stretched_rope_segment_is_refused(clean, tmp_path, capsys):
     assert abs(length / spacing - 1.1) < 1e-4
     assert _inspect_line(capsys, d) == (
         f"rope-planning inspect: error: {d / name}: trajectory 2 step 1 rope segment 8 (points 8-9) is {length:.4g} m "
-        f"long, the rope's link length is {spacing:.4g} m (stretch {length / spacing - 1:+.3g}, limit 1.5e-05)")
+        f"long, the rope's link length is {spacing:.4g} m (stretch {length / spacing - 1:+.3g}, limit 1.4e-05)")
 
 
 def test_gripper_that_does_not_follow_its_action_is_refused(clean, tmp_path, capsys):

@@ -27,15 +27,17 @@ import numpy as np
 from rope_planning.sim.mjcf_builder import held_points
 from rope_planning.tasks import Task
 
-# Measured worst 1.2e-6 m (dual; the scene stores its start rounded to 6 decimals).
+# Worst values measured on the 7 datasets above (1,760 trajectories, 22,200 steps), in the check's own terms:
+# 1.44e-6 m (dual; the scene stores its start rounded to 6 decimals, states are float32).
 START_TOLERANCE = 3.5e-6  # m, a state-0 point from the scene's start point
-# Measured worst 1.4e-7 m (dual, grippers near 1 m: float32 rounding of the two states and the action).
+# 1.46e-7 m (dual, grippers near 1 m: float32 rounding of two states and the action). Steps: the longest
+# was 0.14997 m (dragging, bound 0.15) and 0.0999 m (dual, bound 0.1), never beyond the bound.
 MOTION_TOLERANCE = 4e-7  # m, a gripper's move from its clipped action; also the slack of the workspace and step bounds
-# Measured worst 6.9e-3 m (dragging cluttered; the gripper-rope weld is a soft `connect`).
+# 6.9e-3 m (dragging cluttered; the gripper-rope weld is a soft `connect`).
 HOLD_TOLERANCE = 0.02  # m, a gripper from the rope point it holds
-# Measured worst 4.6e-6 (dual; the chain is inextensible, this is float32 rounding of the points).
-CHAIN_STRETCH_TOLERANCE = 1.5e-5  # relative segment length change of a chain rope (1 link per segment)
-# Measured worst 1.4e-3 m below (dragging cluttered 1000x10; soft contacts let the rope sink slightly).
+# 4.8e-6 (dual; the chain is inextensible, this is float32 rounding of the points).
+CHAIN_STRETCH_TOLERANCE = 1.4e-5  # relative segment length change of a chain rope (1 link per segment)
+# 1.4e-3 m below (dragging cluttered 1000x10; soft contacts let the rope sink slightly).
 TABLE_TOLERANCE = 4e-3  # m, a rope point over the table below its surface + the rope radius
 
 
