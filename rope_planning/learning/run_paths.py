@@ -6,11 +6,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from rope_planning.errors import OutputFolderError, RopePlanningError
 from rope_planning.models.checkpoint_files import checkpoint_path
 from rope_planning.run_folders import TRAINING_RUN, claim_output_folder
+from rope_planning.safe_yaml import YamlError, load_yaml_file
 
 
 def resolve_run(path: str | Path) -> Path:
@@ -23,7 +22,7 @@ def run_info(run: str | Path) -> dict[str, Any]:
     """The run's config.yaml (empty when the run is a bare checkpoint)."""
     p = Path(run)
     f = (p if p.is_dir() else p.parent) / "config.yaml"
-    return yaml.safe_load(f.read_text()) if f.is_file() else {}
+    return load_yaml_file(f) if f.is_file() else {}
 
 
 class DependencyRunError(RopePlanningError):
@@ -107,8 +106,8 @@ def claim_run_dir(out: str | Path, identity: dict[str, Any], overwrite: bool = F
         return "overwrite"
     config_file = run / "config.yaml"
     try:
-        info = yaml.safe_load(config_file.read_text()) or {}
-    except (yaml.YAMLError, OSError, UnicodeDecodeError):
+        info = load_yaml_file(config_file) or {}
+    except YamlError:
         info = None
     if not isinstance(info, dict):
         raise OutputFolderError(f"{config_file}: unreadable run config", config_file, "another_or_overwrite")

@@ -16,9 +16,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from rope_planning.errors import RopePlanningError
+from rope_planning.previews import name_list, preview
+from rope_planning.safe_yaml import load_yaml_file, load_yaml_text
 from rope_planning.tasks import task_class, task_names
 
 DYNAMICS_VARIANTS = ("deterministic", "gaussian", "ensemble", "dropout", "pe")
@@ -74,7 +74,8 @@ class DynamicsConfig:
 
     def __post_init__(self) -> None:
         if self.variant not in DYNAMICS_VARIANTS:
-            raise ConfigError(f"unknown dynamics variant {self.variant!r} (one of {', '.join(DYNAMICS_VARIANTS)})")
+            raise ConfigError(f"unknown dynamics variant {preview(self.variant)} "
+                              f"(one of {', '.join(DYNAMICS_VARIANTS)})")
         if self.variant == "dropout" and not 0.0 < self.dropout < 1.0:
             raise ConfigError("variant 'dropout' needs 0 < dropout < 1")
         if self.ensemble_size < 1:
@@ -119,7 +120,8 @@ class ClassifierConfig:
         if self.members < 1:
             raise ConfigError("members must be >= 1")
         if self.encoder not in CLASSIFIER_ENCODERS:
-            raise ConfigError(f"unknown classifier encoder {self.encoder!r} (one of {', '.join(CLASSIFIER_ENCODERS)})")
+            raise ConfigError(f"unknown classifier encoder {preview(self.encoder)} "
+                              f"(one of {', '.join(CLASSIFIER_ENCODERS)})")
 
 
 @dataclass
@@ -149,17 +151,18 @@ def preset_names() -> list[str]:
 
 
 def _read_preset(name_or_path: str | Path) -> dict[str, Any]:
+    """A preset's or a YAML file's mapping (read through `safe_yaml`: no aliases, bounded size)."""
     path = Path(name_or_path)
     if path.suffix in (".yaml", ".yml") or path.exists():
         if not path.exists():
             raise ConfigError(f"config file not found: {path}")
-        text = path.read_text()
+        data = load_yaml_file(path, f"config {path}") or {}
     else:
         res = resources.files("rope_planning.configs").joinpath(f"{name_or_path}.yaml")
         if not res.is_file():
-            raise ConfigError(f"unknown config preset {name_or_path!r} (presets: {', '.join(preset_names())})")
-        text = res.read_text()
-    data = yaml.safe_load(text) or {}
+            raise ConfigError(f"unknown config preset {preview(str(name_or_path))} "
+                              f"(presets: {', '.join(preset_names())})")
+        data = load_yaml_text(res.read_text(), f"config preset {name_or_path}") or {}
     if not isinstance(data, dict):
         raise ConfigError(f"config {name_or_path}: expected a mapping")
     return data
@@ -170,21 +173,21 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
     out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
     for item in overrides:
         if "=" not in item:
-            raise ConfigError(f"override {item!r} is not key=value")
+            raise ConfigError(f"override {preview(item)} is not key=value")
         key, value = item.split("=", 1)
         parts = key.strip().split(".")
         node = out
         for p in parts[:-1]:
             node = node.setdefault(p, {})
             if not isinstance(node, dict):
-                raise ConfigError(f"override {item!r}: {p} is not a section")
-        node[parts[-1]] = _number_or_yaml(value)
+                raise ConfigError(f"override {preview(item)}: {preview(p)} is not a section")
+        node[parts[-1]] = _number_or_yaml(value, f"override {preview(item)}")
     return out
 
 
-def _number_or_yaml(text: str) -> Any:
+def _number_or_yaml(text: str, source: str = "override") -> Any:
     """A YAML value, except that numbers YAML 1.1 reads as strings (`3e-4`, `1e6`) become floats."""
-    value = yaml.safe_load(text)
+    value = load_yaml_text(text, source, lines=False)
     if isinstance(value, str):
         try:
             return float(value) if value.strip().lower() not in ("nan", "inf", "-inf", "+inf") else value
@@ -197,20 +200,20 @@ def config_from_dict(data: dict[str, Any], kind: str | None = None) -> Any:
     """Build the typed config; unknown keys are refused with their names."""
     kind = kind or data.get("kind")
     if kind not in CONFIG_TYPES:
-        raise ConfigError(f"config needs kind one of {', '.join(CONFIG_TYPES)}, got {kind!r}")
+        raise ConfigError(f"config needs kind one of {', '.join(CONFIG_TYPES)}, got {preview(kind)}")
     if data.get("kind", kind) != kind:
-        raise ConfigError(f"config is for a {data['kind']!r} model, expected {kind!r}")
+        raise ConfigError(f"config is for a {preview(data['kind'])} model, expected {kind!r}")
     cls = CONFIG_TYPES[kind]
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = set(data) - names
     if unknown:
-        raise ConfigError(f"unknown {kind} config key(s): {', '.join(sorted(unknown))}")
+        raise ConfigError(f"unknown {kind} config key(s): {name_list(sorted(map(str, unknown)))}")
     train = data.get("train") or {}
     if not isinstance(train, dict):
         raise ConfigError("config section 'train' must be a mapping")
     train_names = {f.name for f in dataclasses.fields(TrainConfig)}
     if set(train) - train_names:
-        raise ConfigError(f"unknown train config key(s): {', '.join(sorted(set(train) - train_names))}")
+        raise ConfigError(f"unknown train config key(s): {name_list(sorted(map(str, set(train) - train_names)))}")
     base_train = dataclasses.asdict(cls().train)
     fields = {k: v for k, v in data.items() if k != "train"} | {"kind": kind}
     _check_types(cls, fields, "")
@@ -248,7 +251,7 @@ def _check_types(cls: type, values: dict[str, Any], prefix: str) -> None:
         hint = hints.get(key)
         if hint is not None and not _type_ok(value, hint):
             shown = hint.__name__ if isinstance(hint, type) else str(hint).replace("typing.", "")
-            raise ConfigError(f"config {prefix}{key} must be {shown}, got {value!r:.60}")
+            raise ConfigError(f"config {prefix}{key} must be {shown}, got {preview(value)}")
 
 
 def load_config(kind: str, preset: str | Path | None = None, overrides: list[str] | None = None) -> Any:

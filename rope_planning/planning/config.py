@@ -8,13 +8,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from rope_planning.errors import RopePlanningError
 from rope_planning.models.config import _check_types as check_field_types  # the rules `train` applies
 from rope_planning.models.config import apply_overrides
 from rope_planning.planning.config_parts import (GateConfig, MppiConfig, RecoveryConfig, SearchConfig,
                                                  TrialConfig)
+from rope_planning.previews import name_list
+from rope_planning.safe_yaml import load_yaml_file
 from rope_planning.tasks import task_class, task_names
 
 # The flat view's keys, in the order run headers and trial records have always stored them.
@@ -50,7 +50,7 @@ class PlannerConfig:
         given = {"search": search, "gate": gate, "recovery": recovery, "trial": trial, "mppi": mppi}
         unknown = sorted(set(flat) - set(OWNER))
         if unknown:
-            raise TypeError(f"PlannerConfig got unknown setting(s) {', '.join(unknown)}")
+            raise TypeError(f"PlannerConfig got unknown setting(s) {name_list(unknown)}")
         for part, cls in PARTS.items():
             changes = {k: v for k, v in flat.items() if OWNER[k] == part}
             base = given[part] or cls()
@@ -71,9 +71,9 @@ class PlannerConfig:
     @classmethod
     def from_flat_dict(cls, d: dict[str, Any]) -> PlannerConfig:
         known = set(FLAT_ORDER)
-        unknown = sorted(set(d) - known)
+        unknown = sorted(map(str, set(d) - known))
         if unknown:
-            raise RopePlanningError(f"unknown planner setting(s): {', '.join(unknown)} "
+            raise RopePlanningError(f"unknown planner setting(s): {name_list(unknown)} "
                                     f"(known: {', '.join(sorted(known))})")
         for key, value in d.items():
             try:
@@ -90,25 +90,16 @@ def load_planner_config(path: str | Path | None = None, overrides: list[str] | N
                         base: PlannerConfig | None = None) -> PlannerConfig:
     """`base` (default: the defaults), then the settings of a YAML or JSON file of PlannerConfig fields
     (a mapping), then `key=value` overrides (values parsed as YAML, as `train` does). Unknown keys,
-    wrong types and non-finite numbers are refused in one line (RopePlanningError)."""
+    wrong types and non-finite numbers are refused in one line (RopePlanningError); so are YAML
+    aliases and files over 4 MB (`safe_yaml`), and every value a message shows is a bounded preview."""
     data = (base or PlannerConfig()).to_flat_dict()
     if path is not None:
         path = Path(path)
-        try:
-            loaded = yaml.safe_load(path.read_text())
-        except (OSError, UnicodeDecodeError) as e:
-            raise RopePlanningError(f"planner config {path}: cannot read it ({e})") from None
-        except yaml.YAMLError as e:
-            raise RopePlanningError(f"planner config {path}: not valid YAML or JSON "
-                                    f"({' '.join(str(e).split())})") from None
+        loaded = load_yaml_file(path, f"planner config {path}", syntax="YAML or JSON")
         if not isinstance(loaded, dict) or not all(isinstance(k, str) for k in loaded):
             raise RopePlanningError(f"planner config {path}: expected a mapping of PlannerConfig settings")
         data |= loaded
-    try:
-        data = apply_overrides(data, list(overrides or []))
-    except yaml.YAMLError as e:
-        raise RopePlanningError(f"planner setting override(s) {list(overrides or [])}: not valid YAML "
-                                f"({' '.join(str(e).split())})") from None
+    data = apply_overrides(data, list(overrides or []))  # a value that is not YAML: one line naming it
     return PlannerConfig.from_flat_dict(data)
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from rope_planning.errors import RopePlanningError
+from rope_planning.previews import preview
 from rope_planning.tasks import Task
 
 OMPL_PLANNERS = ("RRT", "KPIECE1", "EST")  # the OMPL control planners offered
@@ -26,13 +27,13 @@ def _check_positive(obj: object, strict: tuple[str, ...] = (), nonneg: tuple[str
                     at_least_one: tuple[str, ...] = ()) -> None:
     for name in strict:
         if not getattr(obj, name) > 0:
-            raise RopePlanningError(f"{name} must be > 0, got {getattr(obj, name)}")
+            raise RopePlanningError(f"{name} must be > 0, got {preview(getattr(obj, name))}")
     for name in nonneg:
         if not getattr(obj, name) >= 0:
-            raise RopePlanningError(f"{name} must be >= 0, got {getattr(obj, name)}")
+            raise RopePlanningError(f"{name} must be >= 0, got {preview(getattr(obj, name))}")
     for name in at_least_one:
         if getattr(obj, name) < 1:
-            raise RopePlanningError(f"{name} must be >= 1, got {getattr(obj, name)}")
+            raise RopePlanningError(f"{name} must be >= 1, got {preview(getattr(obj, name))}")
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,7 @@ class SearchConfig:
             raise RopePlanningError(f"planner {self.planner} is not offered: {NOT_OFFERED_PLANNERS[self.planner]}; "
                                     f"use {', '.join(PLANNER_NAMES)}")
         if self.planner not in PLANNER_NAMES:
-            raise RopePlanningError(f"unknown planner {self.planner!r} (choose from {', '.join(PLANNER_NAMES)})")
+            raise RopePlanningError(f"unknown planner {preview(self.planner)} (choose from {', '.join(PLANNER_NAMES)})")
         if self.max_consecutive_rejections < 1 or self.candidates_per_extension < 1:
             raise RopePlanningError("max_consecutive_rejections and candidates_per_extension must be >= 1")
         if not 1 <= self.min_control_steps <= self.max_control_steps:
@@ -73,15 +74,15 @@ class SearchConfig:
             raise RopePlanningError("candidates_per_extension > 1 needs max_control_steps == 1 "
                                     "(a candidate replaces the control of a one-step edge)")
         if self.batch_size < 1:
-            raise RopePlanningError(f"batch_size must be >= 1, got {self.batch_size}")
+            raise RopePlanningError(f"batch_size must be >= 1, got {preview(self.batch_size)}")
         if not 0.0 <= self.batch_tree_fraction <= 1.0:
-            raise RopePlanningError(f"batch_tree_fraction must be in [0, 1], got {self.batch_tree_fraction}")
+            raise RopePlanningError(f"batch_tree_fraction must be in [0, 1], got {preview(self.batch_tree_fraction)}")
         if self.planner == "batched_rrt" and (self.candidates_per_extension > 1 or self.max_control_steps > 1):
             raise RopePlanningError("planner batched_rrt grows one-step edges from one control per sample: it "
                                     "needs candidates_per_extension == 1 and max_control_steps == 1 (batch_size "
                                     "sets its batch)")
         if not 0.0 <= self.goal_bias <= 1.0:
-            raise RopePlanningError(f"goal_bias must be in [0, 1], got {self.goal_bias}")
+            raise RopePlanningError(f"goal_bias must be in [0, 1], got {preview(self.goal_bias)}")
         _check_positive(self, strict=("rope_weight", "clearance_resolution"), nonneg=("tree_edges_kept",))
 
 
@@ -94,7 +95,7 @@ class GateConfig:
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.accept_threshold < 1.0:
-            raise RopePlanningError(f"accept_threshold must be in [0, 1), got {self.accept_threshold}")
+            raise RopePlanningError(f"accept_threshold must be in [0, 1), got {preview(self.accept_threshold)}")
 
 
 @dataclass(frozen=True)
@@ -131,7 +132,8 @@ class TrialConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "budget_kind", LEGACY_BUDGET_KINDS.get(self.budget_kind, self.budget_kind))
         if self.budget_kind not in BUDGET_KINDS:
-            raise RopePlanningError(f"unknown budget_kind {self.budget_kind!r} (choose from {', '.join(BUDGET_KINDS)})")
+            raise RopePlanningError(f"unknown budget_kind {preview(self.budget_kind)} "
+                                    f"(choose from {', '.join(BUDGET_KINDS)})")
         if self.attempt_extensions < 1 or self.trial_extensions < 1:
             raise RopePlanningError("attempt_extensions and trial_extensions must be >= 1")
         _check_positive(self, strict=("attempt_time_s",), nonneg=("execution_reserve_s",),
