@@ -13,6 +13,7 @@ from rope_planning.atomic_files import atomic_write_text
 from rope_planning.geometry.collision import CollisionWorld
 from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.geometry.sdf import scene_sdf
+from rope_planning.previews import preview
 from rope_planning.scenes.field_checks import SceneError
 from rope_planning.scenes.scene_checks import REQUIRED_FIELDS, SCENE_FORMAT, check_scene_dict
 from rope_planning.tasks import Task, make_task, task_from_config
@@ -84,7 +85,10 @@ class Scene:
             if path.exists() and path.stat().st_size > MAX_SCENE_BYTES:
                 raise SceneError(f"{path}: {path.stat().st_size} bytes, larger than a scene file can be "
                                  f"({MAX_SCENE_BYTES})")
-            data = json.loads(path.read_text())
+            data = json.loads(path.read_text(), object_pairs_hook=_unique_keys)
+        except _DuplicateKey as e:
+            raise SceneError(f"{path}: duplicate key {preview(e.key)} in one JSON object (each key may appear "
+                             f"once; which value was meant is unclear)") from None
         except FileNotFoundError:
             raise SceneError(f"scene file not found: {path}") from None
         except json.JSONDecodeError as e:
@@ -120,6 +124,23 @@ class Scene:
             return
         if scene_sdf(self.goal, self.obstacles) <= 0.0:
             raise SceneError(f"goal {np.round(self.goal, 3).tolist()} is inside an obstacle")
+
+
+class _DuplicateKey(ValueError):
+    def __init__(self, key: str):
+        super().__init__(key)
+        self.key = key
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """`object_pairs_hook` of json.loads: the object as a dict, refusing a key given twice (which plain
+    json.loads resolves silently to the last value)."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(key)
+        out[key] = value
+    return out
 
 
 def start_problem(task: Task, obstacles: list[Obstacle], state: np.ndarray, clearance: float = 0.0) -> str:

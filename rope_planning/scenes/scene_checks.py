@@ -3,8 +3,9 @@
 `check_scene_dict(d)` refuses, with one line naming the field's path, every value that is not of
 the right type, not finite, or outside what the task can plausibly hold: positions outside
 `task.scene_bounds()`, obstacle half-extents outside `(MIN_SIZE, task.max_obstacle_size()]`,
-`task_config` rope/simulator/option values outside the limits below. Collision checks (start and
-goal clear of obstacles) come after, in `Scene.validate`.
+`task_config` rope/simulator/option values outside the limits below, a scene `kind` or obstacle
+`kind` outside its fixed set, and a key no scene file has (at the top level, in an obstacle, in
+`task_config`). Collision checks (start and goal clear of obstacles) come after, in `Scene.validate`.
 """
 
 from __future__ import annotations
@@ -26,10 +27,15 @@ from rope_planning.scenes.field_checks import (
     text,
     vector,
 )
+from rope_planning.previews import name_list, preview
 from rope_planning.tasks import Task, make_task, task_names
 
 SCENE_FORMAT = 1
+SCENE_KINDS = ("free", "cluttered", "blocked")  # how the scene was made (scene_generator.py)
 REQUIRED_FIELDS = ("task", "obstacles", "start", "goal")
+# every key `Scene.to_dict` and `Obstacle.to_dict` write; `extra` of an obstacle is free-form
+SCENE_FIELDS = ("format", "task", "kind", "seed", "goal", "start", "obstacles", "task_config")
+OBSTACLE_FIELDS = ("kind", "pos", "size", "yaw", "name", "extra")
 MAX_SEED = 2**63 - 1
 MAX_SUBSTEPS = 20_000  # physics steps per action (action_duration / timestep); 250 for the shipped tasks
 
@@ -57,9 +63,7 @@ SIM_CHOICES: dict[str, tuple[Any, ...]] = {
 def check_task_config(cfg: Any, task_name: str) -> Task:
     """The task a scene's `task_config` (as `Task.config()` writes it) describes, or SceneError."""
     cfg = obj(cfg, "task_config")
-    unknown = sorted(set(cfg) - {"name", "rope", "sim", "options"})
-    if unknown:
-        raise SceneError(f"task_config: unknown field(s) {', '.join(unknown)}")
+    known_keys(cfg, "task_config", ("name", "rope", "sim", "options"))
     name = text(cfg.get("name", task_name), "task_config.name")
     if name != task_name:
         raise SceneError(f"task_config.name: {name!r}, but the scene's task is {task_name!r}")
@@ -75,15 +79,12 @@ def check_task_config(cfg: Any, task_name: str) -> Task:
         if values is None:
             continue
         values = obj(values, f"task_config.{section}")
-        bad = sorted(set(values) - set(defaults))
-        if bad:
-            raise SceneError(f"task_config.{section}: unknown field(s) {', '.join(bad)} "
-                             f"(known: {', '.join(sorted(defaults))})")
+        known_keys(values, f"task_config.{section}", tuple(defaults))
         checked[section] = {k: like_default(v, defaults[k], f"task_config.{section}.{k}", limits.get(k))
                             for k, v in values.items()}
     for key, choices in SIM_CHOICES.items():
         if key in checked.get("sim", {}) and checked["sim"][key] not in choices:
-            raise SceneError(f"task_config.sim.{key}: {checked['sim'][key]!r} is not one of "
+            raise SceneError(f"task_config.sim.{key}: {preview(checked['sim'][key])} is not one of "
                              f"{', '.join(map(str, choices))}")
     try:
         task = make_task(task_name, rope=checked.get("rope"), sim=checked.get("sim"), options=checked.get("options"))
@@ -98,12 +99,13 @@ def check_task_config(cfg: Any, task_name: str) -> Task:
 
 def check_obstacle(entry: Any, path: str, task: Task) -> None:
     entry = obj(entry, path)
+    known_keys(entry, path, OBSTACLE_FIELDS)
     missing = [k for k in ("kind", "pos", "size") if k not in entry]
     if missing:
         raise SceneError(f"{path}: missing field(s) {', '.join(missing)}")
     kind = text(entry["kind"], f"{path}.kind")
     if kind not in KINDS:
-        raise SceneError(f"{path}.kind: unknown obstacle kind {kind!r} (expected one of {', '.join(KINDS)})")
+        raise SceneError(f"{path}.kind: unknown obstacle kind {preview(kind)} (expected one of {', '.join(KINDS)})")
     bounds = task.scene_bounds()
     vector(entry["pos"], f"{path}.pos", 3, bounds[0], bounds[1])
     try:
@@ -124,10 +126,19 @@ def check_obstacle(entry: Any, path: str, task: Task) -> None:
                      limit=100.0 * task.max_obstacle_size())
 
 
+def known_keys(d: dict[str, Any], path: str, known: tuple[str, ...]) -> None:
+    """SceneError naming the first key of `d` that is not in `known` (`path`: where `d` is, '' the top)."""
+    unknown = [k for k in d if k not in known]
+    if unknown:
+        where = f"{path}: " if path else ""
+        raise SceneError(f"{where}unknown field(s) {name_list(unknown)} (known: {', '.join(sorted(known))})")
+
+
 def check_scene_dict(d: Any) -> Task:
     """Check every field of a scene's JSON object `d`; returns the task it describes, or SceneError."""
     if not isinstance(d, dict):
         raise SceneError("scene must be a JSON object")
+    known_keys(d, "", SCENE_FIELDS)
     missing = [k for k in REQUIRED_FIELDS if k not in d]
     if missing:
         raise SceneError(f"scene is missing field(s): {', '.join(missing)}")
@@ -135,9 +146,9 @@ def check_scene_dict(d: Any) -> Task:
         raise SceneError(f"format: {d['format']} is not a known scene format (this version reads {SCENE_FORMAT})")
     name = text(d["task"], "task")
     if name not in task_names():
-        raise SceneError(f"task: unknown task {name!r} (registered: {', '.join(task_names())})")
-    if d.get("kind") is not None:
-        text(d["kind"], "kind")
+        raise SceneError(f"task: unknown task {preview(name)} (registered: {', '.join(task_names())})")
+    if d.get("kind") is not None and text(d["kind"], "kind") not in SCENE_KINDS:
+        raise SceneError(f"kind: unknown scene kind {preview(d['kind'])} (expected one of {', '.join(SCENE_KINDS)})")
     if d.get("seed") is not None:
         number(d["seed"], "seed", 0, MAX_SEED, integer=True)
     task = check_task_config(d["task_config"], name) if d.get("task_config") else make_task(name)

@@ -7,10 +7,12 @@ import numpy as np
 from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.geometry.sdf import scene_sdf
 from rope_planning.scenes.scene import Scene, start_problem
+from rope_planning.scenes.scene_checks import SCENE_KINDS
 from rope_planning.sim.rope_env import RopeEnv
 from rope_planning.tasks import Task
 
-SCENE_KINDS = ("free", "cluttered", "blocked")
+__all__ = ["BLOCKED_MIN_GOAL_DISTANCE", "SCENE_KINDS", "generate_scene", "settled_start"]
+
 BLOCKED_MIN_GOAL_DISTANCE = 0.35  # m, goal point start to goal in a "blocked" scene
 
 
