@@ -24,6 +24,7 @@ from rope_planning.benchmark.time_to_success import success_times
 from rope_planning.benchmark.trial_entry import count, entry_record
 from rope_planning.benchmark.trial_log import TrialLog
 from rope_planning.errors import RopePlanningError
+from rope_planning.previews import preview
 from rope_planning.tasks.base import Task
 
 SUCCESS_THRESHOLD = Task.goal_tolerance  # m, the tasks' goal tolerance
@@ -43,30 +44,52 @@ class Trial:
     fidelity: TrialFidelity | None = None  # plans, contacts, overstretch (None: not a planner record)
 
 
-def _trial(entry: dict[str, Any], where: str) -> Trial:
+def _number(record: dict[str, Any], key: str, where: str, default: Any = None) -> float:
+    """`record[key]` as a float (None: `default`), or one line naming the line and field."""
+    value = record.get(key, default)
+    if value is None:
+        return float("nan")
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise RopePlanningError(f"{where}: {key} must be a number, got {preview(value)}")
+    return float(value)
+
+
+def _trial(entry: dict[str, Any], where: str, line: str | None = None) -> Trial:
     """One results line (benchmark/trial_entry.py: {"scene", "method", ..., "record": TrialRecord dict}).
 
     Time is the record's ``time_spent`` (seconds of its budget clock, null under an extensions budget:
     NaN here), else the worker's wall time; a missing or NaN final distance counts as a failure, and
-    so does a dropped rope (its distance counts as inf).
+    so does a dropped rope (its distance counts as inf). `where` names the entry for the old-format
+    message, `line` (default `where`) the file and line for a field that is missing or of the wrong type.
     """
     record = entry_record(entry, where)
+    line = line or where
+    if not isinstance(record, dict):
+        raise RopePlanningError(f"{line}: record must be a JSON object, got {preview(record)}")
+    for key, holder in (("scene", entry), ("method", entry), ("final_distance", record)):
+        if key not in holder:
+            raise RopePlanningError(f"{line}: the trial has no {key}")
+    dropped = record.get("stop_reason") == "dropped"
+    distance = float("inf") if record["final_distance"] is None or dropped else \
+        _number(record, "final_distance", line)
+    time_key = "time_spent" if "time_spent" in record else "wall_s"
+    time_s = _number(record if time_key == "time_spent" else entry, time_key, line)
+    counts = {}
+    for key in ("attempts", "recoveries"):
+        try:
+            counts[key] = count(record, key)
+        except (TypeError, ValueError):
+            shown = record.get(f"n_{key}", record.get(key))
+            raise RopePlanningError(f"{line}: n_{key} must be a whole number, got {preview(shown)}") from None
     try:
-        dropped = record.get("stop_reason") == "dropped"
-        time_s = record.get("time_spent", entry.get("wall_s", float("nan")))
-        return Trial(
-            scene=str(entry["scene"]),
-            method=str(entry["method"]),
-            final_distance=float("inf") if record["final_distance"] is None or dropped
-            else float(record["final_distance"]),
-            time_s=float("nan") if time_s is None else float(time_s),
-            attempts=count(record, "attempts"),
-            recoveries=count(record, "recoveries"),
-            dropped=dropped,
-            fidelity=trial_fidelity(record),
-        )
-    except (KeyError, TypeError, ValueError) as e:
-        raise RopePlanningError(f"{where}: trial without a usable {e}") from None
+        fidelity = trial_fidelity(record)
+    except (KeyError, TypeError, ValueError, AttributeError):
+        raise RopePlanningError(f"{line}: the trial's attempts, obstacle_contacts, goal_tolerance or "
+                                f"overstretch_steps are not of their recorded types") from None
+    return Trial(scene=str(entry["scene"]), method=str(entry["method"]),
+                 final_distance=distance,
+                 time_s=time_s, attempts=counts["attempts"], recoveries=counts["recoveries"], dropped=dropped,
+                 fidelity=fidelity)
 
 
 def open_run(path: str | Path) -> tuple[Path, dict[str, Any]]:
@@ -85,9 +108,11 @@ def load_trials(path: str | Path) -> tuple[list[Trial], dict[str, Any], int]:
     A (scene, method) pair that occurs twice keeps its first trial.
     """
     file, manifest = open_run(path)
+    numbered = TrialLog(file).read_numbered()
+    line_of = {id(entry): n for n, entry in numbered}
     trials, seen, duplicates = [], set(), 0
-    for i, entry in enumerate(own_trials(TrialLog(file).read(), file, manifest), start=1):
-        trial = _trial(entry, f"{file} entry {i}")
+    for i, entry in enumerate(own_trials([e for _, e in numbered], file, manifest), start=1):
+        trial = _trial(entry, f"{file} entry {i}", f"{file} line {line_of[id(entry)]}")
         if (trial.scene, trial.method) in seen:
             duplicates += 1
             continue

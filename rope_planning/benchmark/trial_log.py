@@ -35,17 +35,27 @@ class TrialLog:
 
     def read(self) -> list[dict[str, Any]]:
         """All complete entries, in file order; a partial last line is skipped."""
+        return [entry for _, entry in self.read_numbered()]
+
+    def read_numbered(self) -> list[tuple[int, dict[str, Any]]]:
+        """(line number from 1, entry) of every complete entry, in file order."""
         entries = []
         for lineno, line in enumerate(self._complete_bytes().splitlines(), start=1):
             if not line.strip():
                 continue
             try:
-                entry = json.loads(line)
-            except (json.JSONDecodeError, UnicodeDecodeError) as e:
-                raise TrialLogError(f"{self.path}:{lineno}: corrupt line ({e})") from None
+                entry = json.loads(line.decode("utf-8"))
+            except UnicodeDecodeError:
+                raise TrialLogError(f"{self.path}:{lineno}: corrupt line, not text (UTF-8)") from None
+            except json.JSONDecodeError as e:
+                raise TrialLogError(f"{self.path}:{lineno}: corrupt line, not JSON ({e.msg} at column {e.colno})") \
+                    from None
+            except (RecursionError, ValueError):  # nested too deeply; an integer of over 4300 digits
+                raise TrialLogError(f"{self.path}:{lineno}: corrupt line, JSON nested too deeply or a number "
+                                    f"too long") from None
             if not isinstance(entry, dict):
                 raise TrialLogError(f"{self.path}:{lineno}: expected a JSON object")
-            entries.append(entry)
+            entries.append((lineno, entry))
         return entries
 
     def repair(self) -> int:
