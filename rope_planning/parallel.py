@@ -12,7 +12,10 @@ Backends:
   refused within ~10 s when nothing there answers as a gRPC (Ray) server; ``"auto"``: a cluster
   already running on this machine; ``None``: ``RAY_ADDRESS`` if set, else a new private cluster on
   this machine, started with no dashboard and every Ray server bound to 127.0.0.1 (see
-  `_start_local_ray`), and stopped at the end. Ray is an optional extra:
+  `_start_local_ray`), and stopped at the end. That cluster's session files (sockets, logs) and its
+  authentication token live in ``RUN/.ray`` (`run_dir`: the run's output folder), or, where that path
+  is too long for Ray's Unix sockets, in ``/tmp/rp-ray-UID-HASH`` (of the run folder's path), removed
+  at the end (`private_ray_dir`); never in ``~/.ray`` or ``/tmp/ray``. Ray is an optional extra:
   ``pip install rope_planning[ray]``. At most ``workers`` tasks are in flight at once
   (``workers=0``: as many as the cluster has CPUs).
 
@@ -22,18 +25,26 @@ for ``ray`` that module must be installed on the cluster's nodes.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import multiprocessing
 import os
+import secrets
+import shutil
 import signal
 import socket
+import stat
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
+from rope_planning.atomic_files import atomic_save
 from rope_planning.errors import RopePlanningError
 
 BACKENDS = ("local", "ray")
@@ -50,16 +61,18 @@ class BackendError(RopePlanningError):
 class BackendConfig:
     """Where `imap_unordered` runs the work: `workers` processes (local) or tasks in flight (ray; 0: as
     many as the cluster has CPUs), the `backend` (BACKENDS), the Ray `address` (None: RAY_ADDRESS, else
-    a private Ray on this machine) and `fresh_process` (every item in a new worker process)."""
+    a private Ray on this machine), `fresh_process` (every item in a new worker process) and `run_dir` (the
+    run's output folder: a private Ray cluster keeps its session files in ``run_dir/.ray``)."""
 
     workers: int = 1
     backend: str = "local"
     address: str | None = None
     fresh_process: bool = False
+    run_dir: str | None = None
 
     def imap(self, fn: Callable[[Item], Result], items: Iterable[Item]) -> Iterator[tuple[Item, Result]]:
         """`imap_unordered(fn, items)` with these settings."""
-        return imap_unordered(fn, items, self.workers, self.backend, self.address, self.fresh_process)
+        return imap_unordered(fn, items, self.workers, self.backend, self.address, self.fresh_process, self.run_dir)
 
 
 def imap_unordered(
@@ -69,6 +82,7 @@ def imap_unordered(
     backend: str = "local",
     address: str | None = None,
     fresh_process: bool = False,
+    run_dir: str | Path | None = None,
 ) -> Iterator[tuple[Item, Result]]:
     """Yield ``(item, fn(item))`` for every item, in the order they finish.
 
@@ -79,6 +93,7 @@ def imap_unordered(
     An exception raised by `fn` propagates out of the iterator; callers that want to survive one
     bad item catch inside `fn`. An exception, closing the iterator early (break) or Ctrl-C stops
     the rest: queued work is cancelled and local workers busy with an item are terminated.
+    `run_dir`: the run's output folder, where a private Ray cluster keeps its files (`private_ray_dir`).
     """
     if backend == "local":
         if workers < 1:
@@ -87,7 +102,7 @@ def imap_unordered(
     if backend == "ray":
         if workers < 0:
             raise BackendError(f"workers must be 0 (all cluster CPUs) or more for the ray backend, got {workers}")
-        return _ray(fn, list(items), workers, address, fresh_process)
+        return _ray(fn, list(items), workers, address, fresh_process, run_dir)
     raise BackendError(f"unknown backend {backend!r} (expected one of {', '.join(BACKENDS)})")
 
 
@@ -210,32 +225,130 @@ def check_ray_address(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> Non
         raise BackendError(f"no Ray cluster at {hostport}: the server there does not speak gRPC")
 
 
-def _start_local_ray(ray: Any) -> None:
-    """A new Ray cluster on this machine for this run only: no dashboard, and the node address
-    127.0.0.1, so that every server Ray starts (GCS, raylet, object manager, workers, agents) listens
-    on the loopback interface only."""
+RAY_DIR = ".ray"  # inside a run folder: the private Ray cluster's session files and token
+# Ray's Unix sockets are TEMP/session_<date>_<time>_<us>_<pid>/sockets/plasma_store(.N), and a socket path holds
+# at most 107 bytes on Linux: with Ray's part at most this long, what is left is the longest usable TEMP.
+_RAY_SOCKET_TAIL = len("/session_2026-01-01_00-00-00_000000_4194304/sockets/plasma_store.99")
+MAX_RAY_DIR_BYTES = 107 - _RAY_SOCKET_TAIL  # 40
+_TOKEN_PATH_ENV = "RAY_AUTH_TOKEN_PATH"
+_TOKEN_ENVS = ("RAY_AUTH_TOKEN", _TOKEN_PATH_ENV)  # a token the user gives Ray: used as it is
+
+
+def _short_temp_base() -> str:
+    base = tempfile.gettempdir()
+    return base if len(os.fsencode(base)) <= MAX_RAY_DIR_BYTES - len("/rp-ray-4294967295-0123456789ab") else "/tmp"
+
+
+def ray_temp_fallback(run_dir: str | Path) -> Path:
+    """The short folder a private Ray cluster of a run in `run_dir` uses when ``run_dir/.ray`` is too long:
+    ``/tmp/rp-ray-UID-HASH`` (HASH: of the run folder's absolute path; the same folder on resume)."""
+    digest = hashlib.sha256(os.fsencode(Path(run_dir).resolve())).hexdigest()[:12]
+    return Path(_short_temp_base()) / f"rp-ray-{os.getuid()}-{digest}"
+
+
+def _fresh_private_dir(path: Path) -> bool:
+    """Make `path` a new, empty folder with mode 0700; a folder of this user already there (left by a run
+    stopped by force) is removed first. False where the name is taken by anything else (a name in /tmp
+    may have been made by anyone) or cannot be cleared."""
+    try:
+        if path.is_symlink() or path.exists():
+            st = os.lstat(path)
+            if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid():
+                return False
+            shutil.rmtree(path)
+        path.mkdir(mode=0o700)
+    except OSError:
+        return False
+    return True
+
+
+def private_ray_dir(run_dir: str | Path | None) -> tuple[Path, bool]:
+    """Where a private Ray cluster keeps its session files (sockets, logs) and token: ``run_dir/.ray``; or,
+    when that absolute path is longer than `MAX_RAY_DIR_BYTES` (Ray's socket paths would not fit), the
+    `ray_temp_fallback` (emptied first); or, without `run_dir` (or when that name is taken), a new
+    ``rp-ray-UID-PID-XXXXXXXX`` in the system temp folder (``/tmp`` when that path is long too).
+    -> (the folder, mode 0700; True where it is temporary: removed when the cluster stops)."""
+    if run_dir is not None:
+        inside = Path(run_dir).resolve() / RAY_DIR
+        if len(os.fsencode(inside)) <= MAX_RAY_DIR_BYTES:
+            inside.mkdir(mode=0o700, parents=True, exist_ok=True)
+            os.chmod(inside, 0o700)
+            return inside, False
+        fallback = ray_temp_fallback(run_dir)
+        if _fresh_private_dir(fallback):
+            return fallback, True
+    return Path(tempfile.mkdtemp(prefix=f"rp-ray-{os.getuid()}-{os.getpid()}-", dir=_short_temp_base())), True
+
+
+def _write_secret(path: Path, text: str) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w") as f:
+        os.fchmod(fd, 0o600)
+        f.write(text)
+
+
+def _reset_token_cache(ray: Any) -> None:
+    loader = getattr(ray._raylet, "AuthenticationTokenLoader", None)  # Ray >= 2.5x; older Rays have no tokens
+    if loader is not None and hasattr(loader, "reset_cache"):
+        loader.instance().reset_cache()
+
+
+@contextlib.contextmanager
+def _private_ray_files(ray: Any, run_dir: str | Path | None) -> Iterator[Path]:
+    """The session folder of a private cluster (`private_ray_dir`), holding a fresh token that the
+    cluster's processes and this one read (RAY_AUTH_TOKEN_PATH), so that Ray writes no
+    ``~/.ray/auth_token``. At the end the variable is restored, the token file removed, and a temporary
+    folder removed whole. A token the user set (RAY_AUTH_TOKEN, RAY_AUTH_TOKEN_PATH) is left alone."""
+    folder, temporary = private_ray_dir(run_dir)
+    token_file = None
+    try:
+        if not any(os.environ.get(name) for name in _TOKEN_ENVS):
+            token_file = folder / "auth_token"
+            atomic_save(token_file, lambda tmp: _write_secret(tmp, secrets.token_hex(32)))
+            os.environ[_TOKEN_PATH_ENV] = str(token_file)
+            _reset_token_cache(ray)  # this process may hold the token of an earlier cluster
+        yield folder
+    finally:
+        if token_file is not None:
+            os.environ.pop(_TOKEN_PATH_ENV, None)
+            _reset_token_cache(ray)
+            token_file.unlink(missing_ok=True)
+        if temporary:
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+def _start_local_ray(ray: Any, temp_dir: Path) -> None:
+    """A new Ray cluster on this machine for this run only: no dashboard, its files in `temp_dir`, and
+    the node address 127.0.0.1, so that every server Ray starts (GCS, raylet, object manager, workers,
+    agents) listens on the loopback interface only. This process installs no Ray crash handler, which
+    would print a stack trace for every SIGTERM."""
     constants = ray._private.ray_constants
-    saved_env, saved_flag = os.environ.get(_RAY_LOOPBACK_ENV), constants.ENABLE_RAY_CLUSTER
+    saved_env = os.environ.get(_RAY_LOOPBACK_ENV)
+    saved_flags = constants.ENABLE_RAY_CLUSTER, constants.RAY_DISABLE_FAILURE_SIGNAL_HANDLER
     os.environ[_RAY_LOOPBACK_ENV] = "0"  # read by the processes Ray starts
     constants.ENABLE_RAY_CLUSTER = False  # read by this process (at `import ray`: maybe imported already)
+    constants.RAY_DISABLE_FAILURE_SIGNAL_HANDLER = True  # read when ray.init connects this driver
     try:
-        ray.init(address="local", include_dashboard=False, _node_ip_address=LOOPBACK,
+        ray.init(address="local", include_dashboard=False, _node_ip_address=LOOPBACK, _temp_dir=str(temp_dir),
                  log_to_driver=False, configure_logging=False)
+        os.chmod(temp_dir, 0o700)  # Ray opens it to every user (0777), as it does /tmp/ray for shared use
     finally:
-        constants.ENABLE_RAY_CLUSTER = saved_flag
+        constants.ENABLE_RAY_CLUSTER, constants.RAY_DISABLE_FAILURE_SIGNAL_HANDLER = saved_flags
         if saved_env is None:
             os.environ.pop(_RAY_LOOPBACK_ENV, None)
         else:
             os.environ[_RAY_LOOPBACK_ENV] = saved_env
 
 
-def _init_ray(ray: Any, address: str | None) -> None:
+def _init_ray(ray: Any, address: str | None, run_dir: str | Path | None, stack: contextlib.ExitStack) -> bool:
+    """Connect to (or start) the cluster `address` names; `stack` gets what undoes it (ray.shutdown, files).
+    -> whether it is a private cluster, started here (and stopped, with its tasks, by ray.shutdown)."""
     address = address or os.environ.get("RAY_ADDRESS") or None
     main_thread = threading.current_thread() is threading.main_thread()
     sigterm = signal.getsignal(signal.SIGTERM) if main_thread else None
     try:
         if address in (None, "local"):
-            _start_local_ray(ray)
+            _start_local_ray(ray, stack.enter_context(_private_ray_files(ray, run_dir)))
         else:
             if address != "auto":
                 check_ray_address(address)
@@ -253,40 +366,46 @@ def _init_ray(ray: Any, address: str | None) -> None:
         signal.signal(signal.SIGTERM, sigterm)
         signal.raise_signal(signal.SIGTERM)
         raise
+    else:
+        stack.callback(ray.shutdown)  # before the files go (the stack unwinds last in, first out)
+        return address in (None, "local")
     finally:
         if main_thread and sigterm is not None:
             signal.signal(signal.SIGTERM, sigterm)  # ray.init replaces it with sys.exit
 
 
 def _ray(
-    fn: Callable[[Item], Result], items: list[Item], workers: int, address: str | None, fresh_process: bool
+    fn: Callable[[Item], Result], items: list[Item], workers: int, address: str | None, fresh_process: bool,
+    run_dir: str | Path | None = None,
 ) -> Iterator[tuple[Item, Result]]:
     ray = _import_ray()
-    started_here = not ray.is_initialized()
-    if started_here:
-        _init_ray(ray, address)
-    pending: dict[Any, Any] = {}
-    try:
-        limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
-        remote_fn = ray.remote(num_cpus=1, max_retries=0, max_calls=1 if fresh_process else 0)(fn)
-        queue = iter(items)
-        for item in queue:
-            pending[remote_fn.remote(item)] = item
-            if len(pending) >= limit:
-                break
-        while pending:
-            (ref,), _ = ray.wait(list(pending), num_returns=1)
-            item = pending.pop(ref)
-            result = ray.get(ref)
-            nxt = next(queue, _END)
-            if nxt is not _END:
-                pending[remote_fn.remote(nxt)] = nxt
-            yield item, result
-    finally:
-        for ref in pending:
-            ray.cancel(ref, force=True)
-        if started_here:
-            ray.shutdown()
+    with contextlib.ExitStack() as stack:
+        private = _init_ray(ray, address, run_dir, stack) if not ray.is_initialized() else False
+        pending: dict[Any, Any] = {}
+        try:
+            limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+            remote_fn = ray.remote(num_cpus=1, max_retries=0, max_calls=1 if fresh_process else 0)(fn)
+            queue = iter(items)
+            for item in queue:
+                pending[remote_fn.remote(item)] = item
+                if len(pending) >= limit:
+                    break
+            while pending:
+                (ref,), _ = ray.wait(list(pending), num_returns=1)
+                item = pending.pop(ref)
+                result = ray.get(ref)
+                nxt = next(queue, _END)
+                if nxt is not _END:
+                    pending[remote_fn.remote(nxt)] = nxt
+                yield item, result
+        finally:
+            # A private cluster stops its tasks as it shuts down. On another, cancel the tasks still
+            # running: force-cancelling one that is finishing can fail a check in Ray's driver, which
+            # aborts this process (Ray 2.61: "Tried to complete task that was not pending").
+            if pending and not private:
+                _, running = ray.wait(list(pending), num_returns=len(pending), timeout=0)
+                for ref in running:
+                    ray.cancel(ref, force=True)
 
 
 _END = object()

@@ -34,6 +34,8 @@ def add_backend_arguments(parser: argparse.ArgumentParser, default_workers: int 
 
 def backend_config(args: argparse.Namespace) -> BackendConfig:
     """The `BackendConfig` the flags of `add_backend_arguments` (and ``--fresh-process``, if the command
-    has it) ask for."""
+    has it) ask for; a private Ray cluster keeps its files in the command's ``--out`` folder."""
+    out = getattr(args, "out", None)
     return BackendConfig(workers=args.workers, backend=args.backend, address=args.address,
-                         fresh_process=bool(getattr(args, "fresh_process", False)))
+                         fresh_process=bool(getattr(args, "fresh_process", False)),
+                         run_dir=None if out is None else str(out))

@@ -9,6 +9,11 @@ A Python signal handler only runs when the main thread executes Python code, not
 a long native call. So the C-level handler also wakes a watchdog thread (`signal.set_wakeup_fd`):
 if the process is still alive `GRACE_S` after the signal, the watchdog terminates this process's
 multiprocessing children and exits with 143 at once.
+
+Libraries that catch KeyboardInterrupt in native code and raise a new, plain one (Ray's `ray.get` and
+`ray.wait` do: their signal check turns any KeyboardInterrupt into an "interrupted" status) would make
+a SIGTERM look like Ctrl-C; so a KeyboardInterrupt that leaves the block after a SIGTERM arrived is
+raised again as `Terminated`.
 """
 
 from __future__ import annotations
@@ -30,7 +35,11 @@ class Terminated(KeyboardInterrupt):
     """Raised in the main thread on SIGTERM (a KeyboardInterrupt, so Ctrl-C's cleanup applies)."""
 
 
+_received = threading.Event()  # set by the handler: a SIGTERM arrived while a `sigterm_stops` block ran
+
+
 def _raise_terminated(signum: int, frame: object) -> None:
+    _received.set()
     raise Terminated
 
 
@@ -79,8 +88,13 @@ def sigterm_stops(prefix: str) -> Iterator[None]:
     previous_fd = signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
     watchdog = threading.Thread(target=_watch, args=(reader, prefix, stop), name="sigterm-watchdog", daemon=True)
     watchdog.start()
+    _received.clear()
     try:
         yield
+    except KeyboardInterrupt as e:
+        if _received.is_set() and not isinstance(e, Terminated):
+            raise Terminated from e  # a library re-raised the SIGTERM's Terminated as a plain KeyboardInterrupt
+        raise
     finally:
         stop.set()
         signal.signal(signal.SIGTERM, previous_handler)
