@@ -23,7 +23,7 @@ from rope_planning.tasks import make_task
 from rope_planning.tasks.clutter import SPACE_MIX, TABLE_MIX, bounds, overlaps, space_obstacle, table_obstacle
 from rope_planning.viz import scene_html
 
-CLEARANCE_MAP_MAX_PRIMITIVES = 62  # planning/clearance_map.py refuses more
+CLEARANCE_MAP_WORD = 62  # primitives in one bitmask word of planning/clearance_map.py: its one-word fast path
 
 
 def example(kind: str, seed: int = 0) -> tuple[str, Obstacle]:
@@ -133,7 +133,7 @@ def test_inconsistent_sizes_are_refused(kind, size, message):
 
 
 @pytest.mark.parametrize("name, mix", [("dragging", TABLE_MIX), ("dual", SPACE_MIX)])
-def test_sampler_makes_every_kind_apart_and_within_the_planner_limit(name, mix):
+def test_sampler_makes_every_kind_apart_and_within_one_clearance_word(name, mix):
     task = make_task(name)
     counts: Counter = Counter()
     worst = 0
@@ -145,7 +145,7 @@ def test_sampler_makes_every_kind_apart_and_within_the_planner_limit(name, mix):
         worst = max(worst, max(len(o.primitives()) for o in obstacles))
     assert set(counts) == set(mix)
     # a blocked scene holds up to n_obstacles + 1 of them
-    assert worst * (task.options.n_obstacles + 1) <= CLEARANCE_MAP_MAX_PRIMITIVES
+    assert worst * (task.options.n_obstacles + 1) <= CLEARANCE_MAP_WORD
 
 
 @pytest.mark.parametrize("name, mix", [("dragging", TABLE_MIX), ("dual", SPACE_MIX)])
