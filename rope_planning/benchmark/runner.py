@@ -17,62 +17,42 @@ run. Methods and scenes may be added on resume; the other settings may not chang
 incomparable trials in one table, see `run_header`), and a folder with trials but no header is
 refused. A worker process that dies (segfault, os._exit, out-of-memory kill) is named with its trial
 (scene file, method, seed) in errors.jsonl and on stderr; the run goes on with a fresh pool.
+
+`run_benchmark` builds a `BenchmarkRequest` (benchmark/run_request.py: what is asked, the trials it
+makes) and runs one `BenchmarkRun` session, which owns the logs, the running notes
+(benchmark/running_notes.py) and the counts; workers run `execute_trial` (benchmark/trial_job.py).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
-import os
-import signal
 import socket
 import time
-import traceback
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-import numpy as np
 from tqdm import tqdm
 
 from rope_planning.benchmark.run_header import RUN_MANIFEST, merge_header, write_header  # noqa: F401 (re-exported)
 from rope_planning.benchmark.run_header import now as _now
+from rope_planning.benchmark.run_request import BenchmarkRequest, plan_trials, trial_seed  # noqa: F401 (re-exported)
+from rope_planning.benchmark.running_notes import RunningNotes, how_it_died
 from rope_planning.benchmark.suites import Suite
-from rope_planning.benchmark.trial_functions import (TrialFunction, describe_trial_function, run_trial_function,
-                                                     trial_budget_clock, trial_planner_config)
-from rope_planning.atomic_files import atomic_write_text
+from rope_planning.benchmark.trial_functions import TrialFunction
+from rope_planning.benchmark.trial_job import TrialJob, WorkerJob, execute_trial  # noqa: F401 (re-exported)
 from rope_planning.benchmark.trial_log import TrialLog
 from rope_planning.errors import RopePlanningError
 from rope_planning.parallel import BackendConfig, WorkerDied
 from rope_planning.run_folders import BENCHMARK_RUN, claim_output_folder, locked
-
-if TYPE_CHECKING:  # the planner is imported where trials are planned, so `report` starts without it
-    from rope_planning.planning.config import PlannerConfig
-    from rope_planning.planning.trial_spec import TrialSpec
 
 TRIALS_FILE = "trials.jsonl"
 ERRORS_FILE = "errors.jsonl"
 RUNNING_DIR = ".running"
 
 log = logging.getLogger(__name__)
-
-
-@dataclasses.dataclass(frozen=True)
-class TrialJob:
-    """One trial to run: its scene (`scene_json` travels along so a cluster node needs no shared
-    filesystem) and its `TrialSpec` (method, budget, the scene's trial seed, the run's planner config)."""
-
-    task: str
-    scene_id: str
-    scene_path: str
-    scene_json: str
-    spec: TrialSpec
-
-    @property
-    def key(self) -> tuple[str, str]:
-        return self.scene_id, self.spec.method
 
 
 @dataclasses.dataclass
@@ -83,30 +63,6 @@ class RunSummary:
     finished: int  # newly finished now
     errors: int  # raised this time (will rerun on resume)
     wall_s: float
-
-
-def trial_seed(seed: int, scene_index: int) -> int:
-    """The seed of every method's trial on scene `scene_index`: methods share it (paired comparison)."""
-    return int(np.random.SeedSequence([seed, scene_index]).generate_state(1)[0] & 0x7FFFFFFF)
-
-
-def plan_trials(suite: Suite, methods: Sequence[str], budget_s: float, seed: int, max_scenes: int | None = None,
-                config: PlannerConfig | None = None) -> list[TrialJob]:
-    """All (scene, method) trials, scene-major, so a partial run covers whole scenes first; each with
-    the run's `budget_s` and `config` and the scene's `trial_seed`."""
-    from rope_planning.planning.config import PlannerConfig
-    from rope_planning.planning.trial_spec import TrialSpec
-
-    n = len(suite) if max_scenes is None else min(max_scenes, len(suite))
-    config = config or PlannerConfig()
-    jobs = []
-    for i in range(n):
-        path = suite.scene_files[i]
-        text = path.read_text()
-        for method in methods:
-            jobs.append(TrialJob(task=suite.task, scene_id=suite.scene_ids[i], scene_path=str(path.resolve()),
-                                 scene_json=text, spec=TrialSpec(method, float(budget_s), trial_seed(seed, i), config)))
-    return jobs
 
 
 def own_trials(entries: list[dict[str, Any]], file: Path, header: dict[str, Any],
@@ -143,107 +99,6 @@ def own_trials(entries: list[dict[str, Any]], file: Path, header: dict[str, Any]
     return [e for e in entries if foreign(e) is None]
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        return value.item()
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return _jsonable(dataclasses.asdict(value))
-    return value
-
-
-def _note_running(running_dir: str | None, job: TrialJob) -> Path | None:
-    """Worker side: leave `<running_dir>/<pid>.json` naming the trial (skipped where the folder is not
-    reachable, e.g. on another cluster node)."""
-    if not running_dir or not os.path.isdir(running_dir):
-        return None
-    note = Path(running_dir) / f"{os.getpid()}.json"
-    try:
-        atomic_write_text(note, json.dumps({"scene": job.scene_id, "method": job.spec.method, "seed": job.spec.seed,
-                                            "scene_path": job.scene_path, "started": _now()}))
-    except OSError:
-        return None
-    return note
-
-
-def execute_trial(job: tuple[Any, ...]) -> dict[str, Any]:
-    """Worker side: run one trial; never raises, so one bad trial cannot stop the others.
-
-    `job`: (trial function, TrialJob[, folder for the running note]). The note is removed when the
-    trial returns or raises; a process that dies leaves it behind, naming the trial."""
-    fn, trial = job[:2]
-    note = _note_running(job[2] if len(job) > 2 else None, trial)
-    try:
-        return _execute(fn, trial)
-    finally:
-        if note is not None:
-            note.unlink(missing_ok=True)
-
-
-def _execute(fn: TrialFunction, job: TrialJob) -> dict[str, Any]:
-    scene_path = job.scene_path
-    if not Path(scene_path).exists():  # a cluster node without the suite folder
-        import tempfile
-
-        scene_path = os.path.join(tempfile.mkdtemp(prefix="rope_scene_"), f"{job.scene_id}.json")
-        atomic_write_text(scene_path, job.scene_json)
-    where = f"{socket.gethostname()}:{os.getpid()}"
-    t0 = time.perf_counter()
-    try:
-        record = _jsonable(run_trial_function(fn, job.task, scene_path, job.spec))
-        json.dumps(record)
-    except Exception as e:  # noqa: BLE001 - reported per trial, the run goes on
-        return {
-            "ok": False,
-            "error": f"{type(e).__name__}: {e}",
-            "traceback": traceback.format_exc(),
-            "wall_s": time.perf_counter() - t0,
-            "worker": where,
-        }
-    return {"ok": True, "record": record, "wall_s": time.perf_counter() - t0, "worker": where}
-
-
-def _how_it_died(code: int | None) -> str:
-    if code is None:
-        return "exit status unknown"
-    if code < 0:
-        try:
-            name = signal.Signals(-code).name
-        except ValueError:
-            name = f"signal {-code}"
-        return f"{name}, e.g. out of memory" if -code == signal.SIGKILL else name
-    return f"exit code {code}"
-
-
-def _read_notes(running: Path) -> dict[int, dict[str, Any]]:
-    notes = {}
-    for f in running.glob("*.json"):
-        try:
-            notes[int(f.stem)] = json.loads(f.read_text())
-        except (ValueError, OSError):
-            continue
-    return notes
-
-
-def _clear_notes(running: Path) -> None:
-    for f in running.glob("*.json"):
-        f.unlink(missing_ok=True)
-
-
-def _report_stale_notes(out: Path, running: Path) -> None:
-    """Notes left by an earlier session that ended abruptly (killed, or a trial that crashed the
-    command itself with one worker): say which trials were running, then start clean."""
-    for note in _read_notes(running).values():
-        log.warning("%s: the previous session ended while running scene %s (%s) method %s seed %s; it runs again",
-                    out, note.get("scene"), note.get("scene_path"), note.get("method"), note.get("seed"))
-    _clear_notes(running)
-
-
 def run_benchmark(
     suite: Suite,
     methods: Sequence[str],
@@ -262,42 +117,46 @@ def run_benchmark(
     the trial function's planner config (`trial_planner_config`). `backend`: where the trials run
     (default: in this process); its `fresh_process` runs each in a new worker process.
     """
-    backend = backend or BackendConfig()
-    if not methods:
-        raise RopePlanningError("no methods given")
-    if len(set(methods)) != len(methods):
-        raise RopePlanningError("a method is listed twice")
-    if not budget_s >= 0 or budget_s == float("inf"):
-        raise RopePlanningError(f"budget must be a finite number of seconds >= 0, got {budget_s}")
-    out = Path(out)
-    claim_output_folder(out, BENCHMARK_RUN)  # before anything is created: a refused folder stays as it was
-    jobs = plan_trials(suite, methods, budget_s, seed, max_scenes, trial_planner_config(trial_fn))
-    asked = {
-        "task": suite.task,
-        "suite": str(suite.path.resolve()),
-        "suite_name": suite.name,
-        "suite_id": suite.suite_id,
-        "methods": list(methods),
-        "n_scenes": len(jobs) // len(methods),
-        "budget_s": float(budget_s),
-        "budget_clock": trial_budget_clock(trial_fn),
-        "seed": seed,
-        "trial_function": trial_function_name,
-        "trial_config": describe_trial_function(trial_fn, suite.task),
-    }
-    out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    with locked(out, "benchmark run"):
-        manifest = merge_header(out, asked, (TRIALS_FILE, ERRORS_FILE))
-        log_, errors = TrialLog(out / TRIALS_FILE), TrialLog(out / ERRORS_FILE)
-        log_.repair()
-        errors.repair()
-        running = out / RUNNING_DIR
-        running.mkdir(exist_ok=True)
-        _report_stale_notes(out, running)
-        own = own_trials(log_.read(), log_.path, manifest, suite.scene_ids)
+    request = BenchmarkRequest(suite, tuple(methods), trial_fn, trial_function_name, budget_s, seed, max_scenes)
+    return BenchmarkRun(request, Path(out), backend or BackendConfig(), progress).run()
+
+
+class BenchmarkRun:
+    """One session of `request` in run folder `out`: its trial and error logs, running notes, the counts
+    of trials finished, failed and whose worker died, and the progress bar."""
+
+    def __init__(self, request: BenchmarkRequest, out: Path, backend: BackendConfig, progress: bool = True):
+        self.request, self.out, self.backend, self.progress = request, out, backend, progress
+        self.trials, self.errors = TrialLog(out / TRIALS_FILE), TrialLog(out / ERRORS_FILE)
+        self.notes = RunningNotes(out, out / RUNNING_DIR)
+        self.finished = self.failed = self.died = 0
+        self.deterministic = False  # extensions clock: trial lines without wall time, worker, date
+        self.bar: Any = None
+
+    def run(self) -> RunSummary:
+        """Claim the folder, merge the header, run what is not done yet; see `run_benchmark`."""
+        self.request.check()
+        claim_output_folder(self.out, BENCHMARK_RUN)  # before anything is created: a refused folder stays as it was
+        jobs = self.request.jobs()
+        asked = self.request.header(len(jobs))
+        self.deterministic = asked["budget_clock"] == "extensions"
+        self.out.mkdir(parents=True, exist_ok=True)
+        t0 = time.perf_counter()
+        with locked(self.out, "benchmark run"):
+            todo = self._session(jobs, asked)
+        return RunSummary(out=self.out, total=len(jobs), already_done=len(jobs) - len(todo), finished=self.finished,
+                          errors=self.failed, wall_s=time.perf_counter() - t0)
+
+    def _session(self, jobs: list[TrialJob], asked: dict[str, Any]) -> list[TrialJob]:
+        """Under the folder's lock: header, logs and notes in order, then the trials not done -> those."""
+        manifest = merge_header(self.out, asked, (TRIALS_FILE, ERRORS_FILE))
+        self.trials.repair()
+        self.errors.repair()
+        self.notes.start()
+        own = own_trials(self.trials.read(), self.trials.path, manifest, self.request.suite.scene_ids)
         done = {(e["scene"], e["method"]) for e in own}
         todo = [s for s in jobs if s.key not in done]
+        backend = self.backend
         session = {
             "started": _now(),
             "backend": backend.backend,
@@ -305,96 +164,79 @@ def run_benchmark(
             "fresh_process": backend.fresh_process,
             "host": socket.gethostname(),
             "to_run": len(todo),
-            "skipped_scenes": [{"file": f, "error": why} for f, why in suite.skipped],  # failed validation
+            "skipped_scenes": [{"file": f, "error": why} for f, why in self.request.suite.skipped],  # failed validation
         }
         manifest["sessions"].append(session)
-        write_header(out, manifest)
-        counts = {"finished": 0, "failed": 0, "died": 0}
-        deterministic = asked["budget_clock"] == "extensions"  # trial lines without wall time, worker, date
-        bar = tqdm(
-            total=len(jobs),
-            initial=len(jobs) - len(todo),
-            unit="trial",
-            disable=not progress,
-            desc=f"{suite.task} benchmark",
-            dynamic_ncols=True,
-        )
+        write_header(self.out, manifest)
+        self.bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), unit="trial", disable=not self.progress,
+                        desc=f"{self.request.suite.task} benchmark", dynamic_ncols=True)
         try:
-            pending = todo
-            while pending:
-                handled: set[tuple[str, str]] = set()
-                try:
-                    work = [(trial_fn, s, str(running)) for s in pending]
-                    for (_, job, _), result in backend.imap(execute_trial, work):
-                        handled.add(job.key)
-                        _record(job, result, log_, errors, counts, bar, deterministic)
-                    pending = []
-                except WorkerDied as e:
-                    dead = _dead_trials(out, running, e, pending, errors, counts)
-                    handled |= dead
-                    pending = [s for s in pending if s.key not in handled]
-                    _clear_notes(running)
+            self._run_all(todo)
         finally:
-            bar.close()
-            session.update(finished=_now(), new_trials=counts["finished"], errors=counts["failed"],
-                           workers_died=counts["died"])
-            write_header(out, manifest)
-    return RunSummary(
-        out=out,
-        total=len(jobs),
-        already_done=len(jobs) - len(todo),
-        finished=counts["finished"],
-        errors=counts["failed"],
-        wall_s=time.perf_counter() - t0,
-    )
+            self.bar.close()
+            session.update(finished=_now(), new_trials=self.finished, errors=self.failed, workers_died=self.died)
+            write_header(self.out, manifest)
+        return todo
+
+    def _run_all(self, pending: list[TrialJob]) -> None:
+        """Run `pending`; after a worker died, the trials not handled yet again in a fresh pool."""
+        while pending:
+            handled: set[tuple[str, str]] = set()
+            try:
+                work = [WorkerJob(self.request.trial_fn, s, str(self.notes.folder)) for s in pending]
+                for done, result in self.backend.imap(execute_trial, work):
+                    handled.add(done.trial.key)
+                    self._record(done.trial, result)
+                pending = []
+            except WorkerDied as e:
+                handled |= self._dead_trials(e, pending)
+                pending = [s for s in pending if s.key not in handled]
+                self.notes.clear()
+
+    def _record(self, job: TrialJob, result: dict[str, Any]) -> None:
+        """Append a finished trial to trials.jsonl (`deterministic`: without wall time, worker and date, so
+        the line depends on the trial alone) or a failed one to errors.jsonl."""
+        entry = _entry(job, result["wall_s"], result["worker"])
+        if result["ok"]:
+            if self.deterministic:
+                entry = {k: v for k, v in entry.items() if k not in ("wall_s", "worker", "finished")}
+            self.trials.append({**entry, "record": result["record"]})
+            self.finished += 1
+            self.bar.update(1)
+        else:
+            self.errors.append({**entry, "error": result["error"], "traceback": result["traceback"]})
+            self.failed += 1
+            self.bar.set_postfix(errors=self.failed)
+
+    def _dead_trials(self, died: WorkerDied, pending: list[TrialJob]) -> set[tuple[str, str]]:
+        """Name (stderr, errors.jsonl) the trials whose worker process died; -> their keys. Refuses to go
+        on, in one line, when no trial can be named (the pool would break again on the same trial)."""
+        notes = self.notes.read()
+        by_key = {s.key: s for s in pending}
+        named: set[tuple[str, str]] = set()
+        for pid, code in died.exit_codes.items():
+            note = notes.get(pid)
+            job = by_key.get((note.get("scene"), note.get("method"))) if note else None
+            if job is None:
+                continue
+            how = how_it_died(code)
+            self.errors.append({**_entry(job, 0.0, f"{socket.gethostname()}:{pid}"), "worker_died": True,
+                                "exit_code": code, "error": f"worker process died ({how}) while running this trial",
+                                "traceback": ""})
+            log.warning("rope-planning benchmark: a worker process died (%s) running scene %s (%s), method %s, "
+                        "seed %d; recorded in %s, the run goes on", how, job.scene_id, job.scene_path,
+                        job.spec.method, job.spec.seed, self.out / ERRORS_FILE)
+            named.add(job.key)
+            self.failed += 1
+            self.died += 1
+        if not named:
+            codes = ", ".join(how_it_died(c) for c in died.exit_codes.values()) or "no exit status"
+            raise RopePlanningError(f"a worker process died ({codes}) and the trial it ran cannot be named; "
+                                    f"{self.finished} trials finished this session are kept in "
+                                    f"{self.out / TRIALS_FILE}; rerun to resume") from None
+        return named
 
 
 def _entry(job: TrialJob, wall_s: float, worker: str) -> dict[str, Any]:
     return {"scene": job.scene_id, "method": job.spec.method, "task": job.task, "seed": job.spec.seed,
             "budget_s": job.spec.budget_s, "wall_s": round(wall_s, 6), "worker": worker, "finished": _now()}
-
-
-def _record(job: TrialJob, result: dict[str, Any], log_: TrialLog, errors: TrialLog, counts: dict[str, int],
-            bar: Any, deterministic: bool = False) -> None:
-    """Append a finished trial to trials.jsonl (`deterministic`: without wall time, worker and date, so
-    the line depends on the trial alone) or a failed one to errors.jsonl."""
-    entry = _entry(job, result["wall_s"], result["worker"])
-    if result["ok"]:
-        if deterministic:
-            entry = {k: v for k, v in entry.items() if k not in ("wall_s", "worker", "finished")}
-        log_.append({**entry, "record": result["record"]})
-        counts["finished"] += 1
-        bar.update(1)
-    else:
-        errors.append({**entry, "error": result["error"], "traceback": result["traceback"]})
-        counts["failed"] += 1
-        bar.set_postfix(errors=counts["failed"])
-
-
-def _dead_trials(out: Path, running: Path, died: WorkerDied, pending: list[TrialJob], errors: TrialLog,
-                 counts: dict[str, int]) -> set[tuple[str, str]]:
-    """Name (stderr, errors.jsonl) the trials whose worker process died; -> their keys. Refuses to go
-    on, in one line, when no trial can be named (the pool would break again on the same trial)."""
-    notes = _read_notes(running)
-    by_key = {s.key: s for s in pending}
-    named: set[tuple[str, str]] = set()
-    for pid, code in died.exit_codes.items():
-        note = notes.get(pid)
-        job = by_key.get((note.get("scene"), note.get("method"))) if note else None
-        if job is None:
-            continue
-        how = _how_it_died(code)
-        errors.append({**_entry(job, 0.0, f"{socket.gethostname()}:{pid}"), "worker_died": True, "exit_code": code,
-                       "error": f"worker process died ({how}) while running this trial", "traceback": ""})
-        log.warning("rope-planning benchmark: a worker process died (%s) running scene %s (%s), method %s, "
-                    "seed %d; recorded in %s, the run goes on", how, job.scene_id, job.scene_path, job.spec.method,
-                    job.spec.seed, out / ERRORS_FILE)
-        named.add(job.key)
-        counts["failed"] += 1
-        counts["died"] += 1
-    if not named:
-        codes = ", ".join(_how_it_died(c) for c in died.exit_codes.values()) or "no exit status"
-        raise RopePlanningError(f"a worker process died ({codes}) and the trial it ran cannot be named; "
-                                f"{counts['finished']} trials finished this session are kept in "
-                                f"{out / TRIALS_FILE}; rerun to resume") from None
-    return named
