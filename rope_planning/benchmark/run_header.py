@@ -6,17 +6,19 @@ budget, budget clock (robot, wall, extensions: planning/trial_clock.py), seed, t
 `trial_config` (for the planner: the full resolved `PlannerConfig` and the SHA-256 of every model
 checkpoint) and package version. New fields (say, of a later record format) go in `FIXED_SETTINGS`
 with a `RUN_FORMAT` bump, so older folders are refused by name rather than mixed. Methods and scenes may be added on
-resume: every (scene, method) trial is still run with the same settings.
+resume: every (scene, method) trial is still run with the same settings. What code ran each session
+(git revision, library versions: `rope_planning.version.provenance`) is recorded in its `sessions` entry
+and on every trial line, and never compared: a resume from another commit or library build goes on.
 """
 
 from __future__ import annotations
 
 import json
-import os
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from rope_planning.atomic_files import atomic_write_text
 from rope_planning.errors import OutputFolderError
 from rope_planning.version import __version__
 
@@ -31,9 +33,7 @@ def now() -> str:
 
 
 def write_header(out: Path, header: dict[str, Any]) -> None:
-    tmp = out / (RUN_MANIFEST + ".tmp")
-    tmp.write_text(json.dumps(header, indent=1) + "\n")
-    os.replace(tmp, out / RUN_MANIFEST)
+    atomic_write_text(out / RUN_MANIFEST, json.dumps(header, indent=1) + "\n")
 
 
 def _first_difference(old: Any, new: Any, key: str) -> str | None:

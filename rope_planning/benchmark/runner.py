@@ -47,6 +47,7 @@ from rope_planning.benchmark.trial_log import TrialLog
 from rope_planning.errors import RopePlanningError
 from rope_planning.parallel import BackendConfig, WorkerDied
 from rope_planning.run_folders import BENCHMARK_RUN, claim_output_folder, locked
+from rope_planning.version import provenance
 
 TRIALS_FILE = "trials.jsonl"
 ERRORS_FILE = "errors.jsonl"
@@ -165,6 +166,7 @@ class BenchmarkRun:
             "host": socket.gethostname(),
             "to_run": len(todo),
             "skipped_scenes": [{"file": f, "error": why} for f, why in self.request.suite.skipped],  # failed validation
+            "provenance": provenance(),  # package, git revision, mujoco/ompl/torch versions
         }
         manifest["sessions"].append(session)
         write_header(self.out, manifest)
@@ -200,7 +202,7 @@ class BenchmarkRun:
         if result["ok"]:
             if self.deterministic:
                 entry = {k: v for k, v in entry.items() if k not in ("wall_s", "worker", "finished")}
-            self.trials.append({**entry, "record": result["record"]})
+            self.trials.append({**entry, "record": result["record"], "provenance": provenance()})
             self.finished += 1
             self.bar.update(1)
         else:

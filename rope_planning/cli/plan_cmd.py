@@ -30,6 +30,7 @@ from rope_planning.planning.methods import make_method
 from rope_planning.planning.problem_checks import check_problem
 from rope_planning.scenes import Scene
 from rope_planning.tasks import Task, task_names
+from rope_planning.version import provenance
 
 
 def add_planner_options(p: argparse.ArgumentParser, budget: float) -> None:
@@ -143,7 +144,7 @@ def plan_scene(task: Task, scene: Scene, scene_file: str | None, spec: TrialSpec
           f"{spent_text(record)}", flush=True)
     if record_path:
         record_path.parent.mkdir(parents=True, exist_ok=True)
-        record_path.write_text(json.dumps(record.to_dict(), indent=1) + "\n")
+        atomic_write_text(record_path, json.dumps({**record.to_dict(), "provenance": provenance()}, indent=1) + "\n")
         print(f"  record: {record_path}")
     if html_path and trace is not None:
         html_path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,7 +1,8 @@
 """On-disk dataset format: `manifest.json` + npz chunks, readable with plain numpy.
 
     DIR/manifest.json        format, task config, generator settings, seed, MJCF, package version,
-                             sim timestep, counts, and per chunk {file, sha256, first, count}
+                             sim timestep, counts, per chunk {file, sha256, first, count}, and the
+                             provenance (git revision, library versions) of each session that wrote it
     DIR/chunk_00000.npz      states [n, T+1, S] float32 (m), actions [n, T, A] float32 (m),
                              index [n] int64 (trajectory index), attempts [n] int64 (tries until a
                              stable trajectory), scenes [n] unicode (one scene JSON per trajectory)
@@ -22,6 +23,7 @@ import numpy as np
 
 from rope_planning.atomic_files import atomic_write_bytes
 from rope_planning.errors import OutputFolderError, RopePlanningError
+from rope_planning.version import provenance
 
 FORMAT_NAME = "rope_planning.dataset"
 FORMAT_VERSION = 1
@@ -82,6 +84,12 @@ def read_chunk(path: Path) -> dict[str, np.ndarray]:
 
 
 def write_manifest(directory: Path, manifest: dict[str, Any]) -> None:
+    """Write `manifest` with its `provenance`: the `rope_planning.version.provenance()` of every session
+    that wrote the dataset, the one that created it first (this session's added when it is new)."""
+    sessions = manifest.get("provenance")
+    sessions = sessions if isinstance(sessions, list) else []
+    here = provenance()
+    manifest = {**manifest, "provenance": sessions if here in sessions else [*sessions, here]}
     atomic_write_bytes(directory / MANIFEST, (json.dumps(manifest, indent=1) + "\n").encode())
 
 

@@ -104,7 +104,7 @@ class TrialRecord:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrialRecord:
-        d = {k: v for k, v in d.items() if k not in ("n_attempts", "n_recoveries")}
+        d = {k: v for k, v in d.items() if k not in ("n_attempts", "n_recoveries", "provenance")}  # derived; who ran it
         d.setdefault("record_format", 1)
         if not isinstance(d["record_format"], int) or not 1 <= d["record_format"] <= RECORD_FORMAT:
             raise RopePlanningError(f"trial record format {d['record_format']!r} is not one this version reads "
