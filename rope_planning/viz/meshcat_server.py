@@ -6,6 +6,9 @@ to change that. This module runs meshcat's own `ZMQWebSocketBridge` with the web
 `web_host` only (default 127.0.0.1); the zmq control socket, which accepts drawing commands from
 anyone who can reach it, always stays on 127.0.0.1.
 
+A web host other than a loopback address exposes the viewer to other machines: `exposure_warning`
+is the one line the caller prints when the server starts.
+
 `start_server(web_host)` runs it as a subprocess (in its own session, so Ctrl-C in a terminal
 reaches only the parent, which then stops it) that also exits by itself as soon as its parent is
 gone, so a killed viewer never leaves a server behind.
@@ -14,6 +17,7 @@ gone, so a killed viewer never leaves a server behind.
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import os
 import socket
 import subprocess
@@ -101,6 +105,29 @@ def check_bindable(host: str) -> None:
             s.bind((host, 0))
     except (OSError, UnicodeError) as e:
         raise RopePlanningError(f"cannot listen on host {host!r}: {getattr(e, 'strerror', None) or e}") from None
+
+
+def is_loopback_host(host: str) -> bool:
+    """Whether every address `host` names is a loopback one (127.0.0.0/8, ::1, localhost): reachable from
+    this machine only. An unspecified address (0.0.0.0, ::) means every interface: not loopback."""
+    try:
+        infos = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)
+    except (OSError, UnicodeError):
+        return False
+    for info in infos:
+        ip = ipaddress.ip_address(str(info[4][0]).split("%", 1)[0])
+        if not (getattr(ip, "ipv4_mapped", None) or ip).is_loopback:
+            return False
+    return bool(infos)
+
+
+def exposure_warning(prog: str, host: str, port: int) -> str | None:
+    """The warning line for a viewer listening on `host`:`port`, or None where `host` is loopback only."""
+    if is_loopback_host(host):
+        return None
+    shown = f"[{host}]" if ":" in host else host
+    return (f"{prog}: warning: the viewer listens on {shown}:{port}, reachable from other machines; anyone who "
+            "reaches it can see the scene")
 
 
 def _exit_with_parent(parent_pid: int) -> None:
