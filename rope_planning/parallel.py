@@ -234,6 +234,10 @@ _TOKEN_PATH_ENV = "RAY_AUTH_TOKEN_PATH"
 _TOKEN_ENVS = ("RAY_AUTH_TOKEN", _TOKEN_PATH_ENV)  # a token the user gives Ray: used as it is
 
 
+def _uid() -> int:
+    return os.getuid() if hasattr(os, "getuid") else 0  # Windows has no user ids (nor Unix sockets)
+
+
 def _short_temp_base() -> str:
     base = tempfile.gettempdir()
     return base if len(os.fsencode(base)) <= MAX_RAY_DIR_BYTES - len("/rp-ray-4294967295-0123456789ab") else "/tmp"
@@ -243,7 +247,7 @@ def ray_temp_fallback(run_dir: str | Path) -> Path:
     """The short folder a private Ray cluster of a run in `run_dir` uses when ``run_dir/.ray`` is too long:
     ``/tmp/rp-ray-UID-HASH`` (HASH: of the run folder's absolute path; the same folder on resume)."""
     digest = hashlib.sha256(os.fsencode(Path(run_dir).resolve())).hexdigest()[:12]
-    return Path(_short_temp_base()) / f"rp-ray-{os.getuid()}-{digest}"
+    return Path(_short_temp_base()) / f"rp-ray-{_uid()}-{digest}"
 
 
 def _fresh_private_dir(path: Path) -> bool:
@@ -253,7 +257,7 @@ def _fresh_private_dir(path: Path) -> bool:
     try:
         if path.is_symlink() or path.exists():
             st = os.lstat(path)
-            if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid():
+            if not stat.S_ISDIR(st.st_mode) or st.st_uid != _uid():
                 return False
             shutil.rmtree(path)
         path.mkdir(mode=0o700)
@@ -277,7 +281,7 @@ def private_ray_dir(run_dir: str | Path | None) -> tuple[Path, bool]:
         fallback = ray_temp_fallback(run_dir)
         if _fresh_private_dir(fallback):
             return fallback, True
-    return Path(tempfile.mkdtemp(prefix=f"rp-ray-{os.getuid()}-{os.getpid()}-", dir=_short_temp_base())), True
+    return Path(tempfile.mkdtemp(prefix=f"rp-ray-{_uid()}-{os.getpid()}-", dir=_short_temp_base())), True
 
 
 def _write_secret(path: Path, text: str) -> None:
