@@ -21,6 +21,7 @@ from pathlib import Path
 from rope_planning.errors import OutputFolderError, RopePlanningError
 
 LOCK_FILE = ".lock"
+RAY_SESSION_DIR = ".ray"  # a private Ray cluster's session files (parallel.RAY_DIR), made before run.json
 _TEMPORARY = re.compile(r"^\..+\.tmp\d+")  # atomic_files.temporary_name, left by a kill mid-write
 
 
@@ -82,12 +83,12 @@ def folder_kind(path: Path) -> FolderKind | None:
 
 
 def _entries(path: Path) -> list[str]:
-    """What the folder holds, less a lock file and temporary files a killed run left."""
+    """What the folder holds, less a lock file, Ray's session folder and temporary files a killed run left."""
     try:
         names = [p.name for p in path.iterdir()]
     except OSError as e:
         raise OutputFolderError(f"{path} cannot be read ({e.strerror})", path, "another") from None
-    return [n for n in names if n != LOCK_FILE and not _TEMPORARY.match(n)]
+    return [n for n in names if n not in (LOCK_FILE, RAY_SESSION_DIR) and not _TEMPORARY.match(n)]
 
 
 def claim_output_folder(out: str | Path, kind: FolderKind, overwrite: bool | None = None) -> str:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from rope_planning.parallel import RAY_DIR
 from rope_planning.cli.main import main
 from rope_planning.data import CollectConfig, collect_dataset
 from rope_planning.run_folders import checkout_root
@@ -133,8 +134,8 @@ def test_new_empty_and_same_kind_folders_are_accepted(tmp_path, capsys, dataset)
     assert main(_benchmark(empty)) == 0
     assert main(_benchmark(empty)) == 0  # resumed: nothing left to run
     assert f"{empty}: 10/10 trials finished (0 now, 10 before)" in capsys.readouterr().out
-    killed = tmp_path / "killed"  # a first session killed right after taking its lock
-    killed.mkdir()
+    killed = tmp_path / "killed"  # a first session killed right after taking its lock and starting Ray
+    (killed / RAY_DIR / "session_x").mkdir(parents=True)
     (killed / ".lock").touch()
     assert main(_benchmark(killed)) == 0 and (killed / "run.json").is_file()
 
