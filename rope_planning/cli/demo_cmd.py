@@ -10,7 +10,6 @@ from rope_planning.cli import plan_cmd
 from rope_planning.cli.arg_types import input_path, output_dir
 from rope_planning.cli.plan_cmd import add_planner_options, plan_scene, planner_config
 from rope_planning.planning.methods import make_method
-from rope_planning.planning.problem_checks import check_problem
 from rope_planning.scenes import Scene
 from rope_planning.shipped_files import shipped_path
 from rope_planning.tasks import make_task
@@ -40,16 +39,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    make_method(args.method)
+    method = make_method(args.method)
     config = planner_config(args)
     jobs = []
     for name in args.tasks:  # check everything before planning anything
         task = make_task(name)
         path = demo_scene_path(name)
         scene = Scene.load(path)
-        check_problem(task, scene)
-        models = plan_cmd.load_models(task, args.models_root / name if args.models_root else None)
-        make_method(args.method).check_models(models, task)
+        models_dir = args.models_root / name if args.models_root else None
+        models = plan_cmd.check_scene_and_models(task, scene, method, models_dir)
         jobs.append((task, scene, path, models))
     results = []
     for task, scene, path, models in jobs:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -26,11 +26,15 @@ from rope_planning.errors import RopePlanningError
 from rope_planning.planning import (PLANNER_NAMES, PlannerConfig, TrialRecord, TrialSpec, TrialTrace, method_names,
                                     run_trial)
 from rope_planning.models.devices import resolve_device
-from rope_planning.planning.methods import make_method
+from rope_planning.models.interfaces import ModelSet
+from rope_planning.planning.methods import Method, make_method
 from rope_planning.planning.problem_checks import check_problem
 from rope_planning.scenes import Scene
 from rope_planning.tasks import Task, task_names
 from rope_planning.version import provenance
+
+if TYPE_CHECKING:
+    from rope_planning.models.bundle import ModelBundle
 
 
 def add_planner_options(p: argparse.ArgumentParser, budget: float) -> None:
@@ -102,7 +106,8 @@ def trial_spec(args: argparse.Namespace, config: PlannerConfig) -> TrialSpec:
     return TrialSpec(args.method, args.budget, args.seed, config)
 
 
-def load_models(task: Task, directory: Path | None) -> Any:
+def load_models(task: Task, directory: Path | None) -> ModelBundle:
+    """The learned models of `directory` (default: the task's shipped ones), checked against `task`."""
     from rope_planning.models import default_models_dir, load_model_bundle
 
     return load_model_bundle(directory or default_models_dir(task.name), task)
@@ -132,12 +137,13 @@ def replay_html(task: Task, scene: Scene, trace: TrialTrace, record: TrialRecord
                      np.concatenate(plans) if plans else None, np.stack(trace.executed_states), info=info)
 
 
-def plan_scene(task: Task, scene: Scene, scene_file: str | None, spec: TrialSpec, models: Any,
+def plan_scene(task: Task, scene: Scene, scene_file: str | None, spec: TrialSpec, models: ModelSet,
                record_path: Path | None, html_path: Path | None, quiet: bool = False) -> TrialRecord:
-    """Run the trial `spec` asks for, print progress, write the record and replay where asked."""
+    """Run the trial `spec` asks for, print progress, write the record and replay where asked. The
+    command has checked the problem and the models already (`check_scene_and_models`): not again here."""
     trace = TrialTrace() if html_path else None
     progress = None if quiet else (lambda line: print(f"  {line}", flush=True))
-    record = run_trial(task, scene, spec, models, progress=progress, trace=trace, scene_file=scene_file)
+    record = run_trial(task, scene, spec, models, progress=progress, trace=trace, scene_file=scene_file, checked=True)
     verdict = "reached the goal" if record.success else f"stopped ({record.stop_reason})"
     print(f"{task.name} / {spec.method}: {verdict}: distance {record.initial_distance:.3f} -> "
           f"{record.final_distance:.3f} m, {record.n_attempts} attempts, {record.n_recoveries} recoveries, "
@@ -162,16 +168,24 @@ def scene_task(scene: Scene, requested: str | None, where: str) -> Task:
     return scene.make_task()
 
 
+def check_scene_and_models(task: Task, scene: Scene, method: Method, directory: Path | None,
+                           device: str = "cpu") -> ModelBundle:
+    """Check the problem (before any model is loaded), load the models of `directory` onto `device` and
+    check them for `method`: the one place a command checks a trial, so each check runs once."""
+    check_problem(task, scene)
+    models = load_models(task, directory)
+    if device != "cpu":
+        models.to(device)
+    method.check_models(models, task)
+    return models
+
+
 def run(args: argparse.Namespace) -> int:
-    make_method(args.method)  # unknown method: refused before anything is loaded
+    method = make_method(args.method)  # unknown method: refused before anything is loaded
     config = planner_config(args)
     device = resolve_device(args.device)
     scene = load_scene(args.scene)
     task = scene_task(scene, args.task, str(args.scene))
-    check_problem(task, scene)
-    models = load_models(task, args.models)
-    if device != "cpu":
-        models.to(device)
-    make_method(args.method).check_models(models, task)
+    models = check_scene_and_models(task, scene, method, args.models, device)
     plan_scene(task, scene, str(args.scene), trial_spec(args, config), models, args.record, args.html, args.quiet)
     return 0

@@ -57,3 +57,20 @@ class RecoveryModel(Protocol):
                              obstacles: list[Obstacle]) -> np.ndarray:
         """[B, S], [B, A], obstacles -> [B] predicted recovery probability."""
         ...
+
+
+class ModelSet(Protocol):
+    """The models a planning method reads, by role; any may be None (absent). `ModelBundle` (the
+    learned models of a directory) and `planning.kinematic_models` satisfy it."""
+
+    @property
+    def dynamics(self) -> DynamicsModel | None: ...
+
+    @property
+    def classifier(self) -> ReliabilityClassifier | None: ...
+
+    @property
+    def recovery(self) -> RecoveryModel | None: ...
+
+    @property
+    def full_dynamics(self) -> DynamicsModel | None: ...

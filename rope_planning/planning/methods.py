@@ -9,13 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
 from rope_planning.errors import RopePlanningError
 from rope_planning.geometry.collision import CollisionWorld
-from rope_planning.models.interfaces import DynamicsModel
+from rope_planning.models.interfaces import DynamicsModel, ModelSet, RecoveryModel, ReliabilityClassifier
 from rope_planning.planning.config import PlannerConfig, ensemble_threshold
 from rope_planning.planning.plan_result import PlanResult
 from rope_planning.planning.recovery_policy import LearnedRecoveryPolicy, RandomRecovery, RecoveryPolicy
@@ -24,8 +24,24 @@ from rope_planning.planning.transition_gates import (AcceptAll, ClassifierGate, 
 from rope_planning.scenes.scene import Scene
 from rope_planning.tasks.base import Task
 
-MODEL_ROLES = {"dynamics": "a dynamics model", "full_dynamics": "an environment-conditioned (full) dynamics model",
-               "classifier": "a reliability classifier", "recovery": "a recovery model"}
+
+
+@dataclass(frozen=True)
+class ModelRole:
+    """One model a method can need: what it is called in messages and how to read it from a `ModelSet`."""
+
+    description: str
+    pick: Callable[[ModelSet], DynamicsModel | ReliabilityClassifier | RecoveryModel | None]
+
+
+MODEL_ROLES: dict[str, ModelRole] = {
+    "dynamics": ModelRole("a dynamics model", lambda models: models.dynamics),
+    "full_dynamics": ModelRole("an environment-conditioned (full) dynamics model", lambda models: models.full_dynamics),
+    "classifier": ModelRole("a reliability classifier", lambda models: models.classifier),
+    "recovery": ModelRole("a recovery model", lambda models: models.recovery),
+}
+DYNAMICS_ROLES: dict[str, Callable[[ModelSet], DynamicsModel | None]] = {
+    "dynamics": lambda models: models.dynamics, "full_dynamics": lambda models: models.full_dynamics}
 
 
 class Planner(Protocol):
@@ -44,7 +60,7 @@ class MethodContext:
 
     task: Task
     scene: Scene
-    models: Any  # has .dynamics, .classifier, .recovery, .full_dynamics (each may be None)
+    models: ModelSet
     config: PlannerConfig
     world: CollisionWorld
     rng: np.random.Generator
@@ -67,8 +83,8 @@ def _collision_gate(ctx: MethodContext) -> TransitionGate:
 
 
 def _learned_recovery(ctx: MethodContext) -> RecoveryPolicy:
-    return LearnedRecoveryPolicy(ctx.task, ctx.models.recovery, ctx.world, ctx.config.recovery.recovery_samples,
-                                 ctx.config.recovery.recovery_noise)
+    return LearnedRecoveryPolicy(ctx.task, ctx.models.recovery, ctx.world, ctx.config.recovery.samples,
+                                 ctx.config.recovery.noise)
 
 
 def _random_recovery(ctx: MethodContext) -> RecoveryPolicy:
@@ -98,30 +114,40 @@ class Method:
     summary: str
     gate: Callable[[MethodContext], TransitionGate] = _no_gate
     recovery: Callable[[MethodContext], RecoveryPolicy] | None = None
-    dynamics: str = "dynamics"  # bundle attribute of the model it plans with
+    dynamics: str = "dynamics"  # the role (DYNAMICS_ROLES) of the model it plans with
     needs: tuple[str, ...] = ("dynamics",)
     search: Callable[[MethodContext, DynamicsModel, TransitionGate], Planner] = _ompl
 
-    def check_models(self, models: Any, task: Task) -> None:
+    def check_models(self, models: ModelSet, task: Task) -> None:
         """Raise RopePlanningError unless every model the method needs is there and built for `task`."""
         for role in self.needs:
-            model = getattr(models, role, None)
+            model = MODEL_ROLES[role].pick(models)
             if model is None:
-                raise RopePlanningError(f"method {self.name!r} needs {MODEL_ROLES[role]}, and the models given "
-                                        f"have none")
-            trained_for = getattr(model, "task_name", None)
+                raise RopePlanningError(f"method {self.name!r} needs {MODEL_ROLES[role].description}, and the "
+                                        f"models given have none")
+            trained_for = getattr(model, "task_name", None)  # a model outside the Protocols: refused below
             if trained_for != task.name:
                 raise RopePlanningError(f"the {role} model was trained for task {trained_for!r}, "
                                         f"not {task.name!r}")
-            model_task = getattr(model, "task", None)
+            model_task = getattr(model, "task", None)  # learned and kinematic models keep their Task
             if model_task is not None and getattr(model_task, "state_dim", task.state_dim) != task.state_dim:
                 raise RopePlanningError(f"the {role} model expects states of {model_task.state_dim} numbers, "
                                         f"task {task.name!r} here has {task.state_dim}")
 
-    def build(self, ctx: MethodContext) -> tuple[Planner, RecoveryPolicy | None]:
-        self.check_models(ctx.models, ctx.task)
-        dynamics = getattr(ctx.models, self.dynamics)
-        planner = self.search(ctx, dynamics, self.gate(ctx))
+    def planning_dynamics(self, models: ModelSet) -> DynamicsModel:
+        """The dynamics model the method plans with (its `dynamics` role; present once `check_models` passed)."""
+        dynamics = DYNAMICS_ROLES[self.dynamics](models)
+        if dynamics is None:
+            raise RopePlanningError(f"method {self.name!r} needs {MODEL_ROLES[self.dynamics].description}, and "
+                                    f"the models given have none")
+        return dynamics
+
+    def build(self, ctx: MethodContext, checked: bool = False) -> tuple[Planner, RecoveryPolicy | None]:
+        """The planner and recovery policy of this method for `ctx`. `checked`: the caller has already run
+        `check_models` on `ctx.models` (run_trial does, once per trial), so it is not run again."""
+        if not checked:
+            self.check_models(ctx.models, ctx.task)
+        planner = self.search(ctx, self.planning_dynamics(ctx.models), self.gate(ctx))
         return planner, (self.recovery(ctx) if self.recovery else None)
 
 

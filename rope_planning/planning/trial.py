@@ -21,10 +21,9 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable
-from typing import Any
-
 import numpy as np
 
+from rope_planning.models.interfaces import ModelSet
 from rope_planning.planning.methods import MethodContext, make_method
 from rope_planning.planning.problem_checks import check_problem
 from rope_planning.planning.trial_budget import attempt_limit, make_budget
@@ -41,22 +40,25 @@ __all__ = ["RECORD_FORMAT", "STOP_REASONS", "PlanningAttempt", "RecoveryEvent", 
            "attempt_limit", "run_trial"]
 
 
-def run_trial(task: Task, scene: Scene, spec: TrialSpec, models: Any, progress: Callable[[str], None] | None = None,
-              trace: TrialTrace | None = None, scene_file: str | None = None,
-              clock: TrialClock | None = None) -> TrialRecord:
-    """Plan and execute `scene` as `spec` asks (method, budget, seed, planner settings) with `models` (a
-    bundle with .dynamics, .classifier, .recovery, .full_dynamics). `clock`: what the budget counts
-    (default: a fresh one of `spec.config.trial.budget_kind`, started now; its kind must match). Raises
-    RopePlanningError on bad input before any planning."""
+def run_trial(task: Task, scene: Scene, spec: TrialSpec, models: ModelSet,
+              progress: Callable[[str], None] | None = None, trace: TrialTrace | None = None,
+              scene_file: str | None = None, clock: TrialClock | None = None, checked: bool = False) -> TrialRecord:
+    """Plan and execute `scene` as `spec` asks (method, budget, seed, planner settings) with `models` (the
+    learned `ModelBundle` or any `ModelSet`). `clock`: what the budget counts (default: a fresh one of
+    `spec.config.trial.budget_kind`, started now; its kind must match). Raises RopePlanningError on bad
+    input before any planning (`check_problem`, `Method.check_models`) unless `checked`: the caller (a
+    command that checks a scene before loading its models) has run both already, so each runs once."""
     limits = spec.config.trial
     recipe = make_method(spec.method)
-    check_problem(task, scene)
-    recipe.check_models(models, task)
+    if not checked:
+        check_problem(task, scene)
+        recipe.check_models(models, task)
     clock = clock or make_clock(limits.budget_kind, _torch_threads())
     if clock.kind != limits.budget_kind:
         raise ValueError(f"a {clock.kind} clock for a config with budget_kind {limits.budget_kind!r}")
     rng = np.random.default_rng(spec.seed)
-    planner, recovery = recipe.build(MethodContext(task, scene, models, spec.config, scene.collision_world(), rng))
+    ctx = MethodContext(task, scene, models, spec.config, scene.collision_world(), rng)
+    planner, recovery = recipe.build(ctx, checked=True)
     env = RopeEnv(task, scene)
     state, _ = env.reset(seed=spec.seed)
     if progress is not None and hasattr(planner, "heartbeat"):
