@@ -1,6 +1,6 @@
-"""gymnasium registration: `gymnasium.make("rope_planning/Dragging-v0")` and `"rope_planning/Dual-v0"`.
-
-Registered when `rope_planning` is imported (gymnasium 1.x no longer reads plugin entry points).
+"""gymnasium registration: one env per task with a `gym_id` (`gymnasium.make("rope_planning/Dragging-v0")`,
+`"rope_planning/Dual-v0"`). Registered when `rope_planning` is imported (gymnasium 1.x no longer reads plugin
+entry points).
 Each env samples a new scene of `kind` ("free", "cluttered" or "blocked") from the task's seeded
 generator at every reset, unless given one (`scene=` here, or `reset(options={"scene": s})`);
 `reset(options={"kind": "blocked"})` picks the kind of one episode. Episodes are truncated after
@@ -17,8 +17,14 @@ import functools
 from pathlib import Path
 from typing import Any
 
-ENV_TASKS = {"rope_planning/Dragging-v0": "dragging", "rope_planning/Dual-v0": "dual"}
 MAX_EPISODE_STEPS = 50
+
+
+def env_tasks() -> dict[str, str]:
+    """gymnasium env id -> task name, of every registered task with a `gym_id`."""
+    from rope_planning.tasks import task_class, task_names
+
+    return {cls.gym_id: name for name in task_names() if (cls := task_class(name)).gym_id}
 
 
 def make_rope_env(task: str = "dragging", kind: str = "cluttered", scene: Any = None,
@@ -50,10 +56,10 @@ def make_rope_env(task: str = "dragging", kind: str = "cluttered", scene: Any = 
 
 
 def register_envs() -> None:
-    """Register the envs with gymnasium (again: no-op)."""
+    """Register the envs of the registered tasks with gymnasium (again: no-op for an env already registered)."""
     from gymnasium.envs.registration import register, registry
 
-    for env_id, task in ENV_TASKS.items():
+    for env_id, task in env_tasks().items():
         if env_id not in registry:
             register(id=env_id, entry_point="rope_planning.envs:make_rope_env", kwargs={"task": task},
                      max_episode_steps=MAX_EPISODE_STEPS)

@@ -17,7 +17,7 @@ import numpy as np
 
 from rope_planning.scenes import generate_scene
 from rope_planning.sim import RopeEnv
-from rope_planning.sim.physics_probes import flexcomp_sim
+from rope_planning.scenes.physics_probes import flexcomp_sim
 from rope_planning.tasks import make_task
 
 

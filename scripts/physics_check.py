@@ -5,7 +5,7 @@
     python scripts/physics_check.py --actions 2000 --seed 0 1 2 3 4   # several seeds, then the worst
     python scripts/physics_check.py --probes                      # rope probes, old flexcomp vs shipped
 
-`--probes` (rope_planning.sim.physics_probes): capstan, caught-on-a-hook stretch, tunnelling,
+`--probes` (rope_planning.scenes.physics_probes): capstan, caught-on-a-hook stretch, tunnelling,
 cantilever sag and speed, one JSON line per (task, rope): the old flexcomp, then the task's settings.
 
 Random valid actions (repeat probability 0.7) in cluttered scenes, a fresh scene every 20 actions
@@ -29,7 +29,7 @@ import numpy as np
 from rope_planning.scenes import generate_scene
 from rope_planning.sim import RopeEnv
 from rope_planning.tasks.feasibility import sample_valid_action
-from rope_planning.sim.physics_probes import flexcomp_sim, run_probes
+from rope_planning.scenes.physics_probes import flexcomp_sim, run_probes
 from rope_planning.tasks import SimConfig, make_task
 
 

@@ -13,11 +13,13 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import rope_planning  # noqa: F401  (registers the envs)
-from rope_planning.envs import ENV_TASKS, make_rope_env
+from rope_planning.envs import env_tasks, make_rope_env
 from rope_planning.errors import RopePlanningError
 from rope_planning.scenes import generate_scene
 from rope_planning.sim import RopeEnv
 from rope_planning.tasks import make_task
+
+ENV_TASKS = env_tasks()  # env id -> task name
 
 
 @pytest.mark.parametrize("env_id", sorted(ENV_TASKS))

@@ -31,9 +31,7 @@ LAYERS = [
 LAYER = {pkg: i for i, layer in enumerate(LAYERS) for pkg in layer}
 
 # Deliberate upward imports, each inside a function: (module, imported package) -> why.
-EXCEPTIONS = {
-    ("sim/physics_probes.py", "scenes"): "the physics probes' rollout check samples a scene (scripts only)",
-}
+EXCEPTIONS: dict[tuple[str, str], str] = {}
 
 
 def _package(path: Path) -> str:

@@ -13,7 +13,7 @@ import pytest
 
 from rope_planning.scenes import generate_scene
 from rope_planning.sim import RopeEnv
-from rope_planning.sim import physics_probes as pp
+from rope_planning.scenes import physics_probes as pp
 from rope_planning.tasks import make_task, task_names
 
 

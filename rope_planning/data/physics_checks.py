@@ -42,17 +42,8 @@ TABLE_TOLERANCE = 4e-3  # m, a rope point over the table below its surface + the
 
 
 def gripper_moves(task: Task, actions: np.ndarray) -> np.ndarray:
-    """[..., A] actions -> [..., G, 3] the gripper displacements (m) they execute: the task's clipped
-    action, one block of A/G coordinates per gripper (x, y for a planar task, whose height is fixed)."""
-    g = task.n_grippers
-    per, rest = divmod(task.action_dim, g)
-    if rest or per > 3:
-        raise ValueError(f"task {task.name!r}: {task.action_dim} action numbers are not one displacement per "
-                         f"gripper ({g} grippers)")
-    clipped = task.clip_action(np.asarray(actions, dtype=float))
-    moves = np.zeros((*clipped.shape[:-1], g, 3))
-    moves[..., :per] = clipped.reshape(*clipped.shape[:-1], g, per)
-    return moves
+    """[..., A] actions -> [..., G, 3] the gripper displacements (m) they execute (`Task.gripper_moves`)."""
+    return task.gripper_moves(actions)
 
 
 def step_bounds(task: Task) -> np.ndarray:

@@ -1,10 +1,10 @@
 """Hand-written models implementing the learned-model Protocols: for tests, benchmarks of the planner's
 own overhead, and planning without trained models.
 
-`FollowTheLeaderDynamics`: the gripper(s) move by the clipped action; for one gripper every rope point
-follows its predecessor at the rope's segment length (a rope dragged on a table); for two grippers the
-rope translates with their mean displacement. `ConstantClassifier` and `ScoredRecovery` are planted
-gates and recovery models.
+`FollowTheLeaderDynamics`: the gripper(s) move by the clipped action (`Task.gripper_moves`); for one
+gripper every rope point follows its neighbour towards the held point at the rope's segment length (a rope
+dragged on a table); for several grippers the rope translates with their mean displacement.
+`ConstantClassifier` and `ScoredRecovery` are planted gates and recovery models.
 """
 
 from __future__ import annotations
@@ -33,17 +33,17 @@ class FollowTheLeaderDynamics:
         task = self.task
         grippers = task.grippers(np.asarray(states, dtype=float)).copy()
         rope = task.rope_points(np.asarray(states, dtype=float)).copy()
-        actions = task.clip_action(np.asarray(actions, dtype=float))
+        moves = task.gripper_moves(np.asarray(actions, dtype=float))  # [B, G, 3]
+        grippers += moves
         if task.n_grippers == 1:
-            grippers[:, 0, :2] += actions[:, :2]
-            rope[:, 0] = grippers[:, 0]
-            for i in range(1, task.n_points):
-                d = rope[:, i] - rope[:, i - 1]
+            held = task.held_points[0]
+            rope[:, held] = grippers[:, 0]
+            for i in [*range(held + 1, task.n_points), *range(held - 1, -1, -1)]:
+                prev = i - 1 if i > held else i + 1
+                d = rope[:, i] - rope[:, prev]
                 n = np.linalg.norm(d, axis=-1, keepdims=True)
-                rope[:, i] = rope[:, i - 1] + task.rope.spacing * d / np.maximum(n, 1e-9)
+                rope[:, i] = rope[:, prev] + task.rope.spacing * d / np.maximum(n, 1e-9)
         else:
-            moves = actions.reshape(len(states), task.n_grippers, 3)
-            grippers += moves
             rope += moves.mean(axis=1)[:, None]
         return task.pack(grippers, rope)
 

@@ -1,4 +1,4 @@
-"""Thin adapter from the gated extension to OMPL's kinodynamic planners (ompl.control RRT/SST/KPIECE1).
+"""Thin adapter from the gated extension to OMPL's kinodynamic planners (ompl.control RRT/KPIECE1/EST).
 
 OMPL state = the task state in scaled coordinates (rope points multiplied by `rope_weight`, so OMPL's
 Euclidean nearest-neighbour metric weighs the rope against the grippers); one OMPL control = one
@@ -82,14 +82,6 @@ def _make_rrt(si: oc.SpaceInformation, config: SearchConfig, space: ob.StateSpac
     return planner
 
 
-def _make_sst(si: oc.SpaceInformation, config: SearchConfig, space: ob.StateSpace, goal_dims: list[int]):
-    try:
-        return oc.SST(si)
-    except TypeError:  # ompl 2.0.1's nanobind bindings declare control.SST without a constructor
-        raise RopePlanningError("planner SST is not usable with the installed ompl Python bindings "
-                                "(no constructor); use RRT, KPIECE1 or EST") from None
-
-
 def _register_goal_projection(space: ob.StateSpace, goal_dims: list[int], rope_weight: float) -> None:
     """KPIECE1 and EST grow cells of a projection: the goal point's coordinates, 5 cm cells."""
     space.registerDefaultProjection(
@@ -107,7 +99,7 @@ def _make_est(si: oc.SpaceInformation, config: SearchConfig, space: ob.StateSpac
 
 
 HEARTBEAT_S = 5.0  # s of wall time between status lines of a running attempt (OmplPlanner.heartbeat)
-PLANNERS = {"RRT": _make_rrt, "SST": _make_sst, "KPIECE1": _make_kpiece, "EST": _make_est}
+PLANNERS = {"RRT": _make_rrt, "KPIECE1": _make_kpiece, "EST": _make_est}
 
 
 def goal_dims(task: Task) -> list[int]:

@@ -15,20 +15,13 @@ from rope_planning.geometry.obstacles import Obstacle, all_primitives
 from rope_planning.sim.rope_model import grasp_line, rest_points, rope_lines, rope_qpos
 from rope_planning.tasks.base import SimConfig, Task
 
-GRIPPER_BODIES = ("gripper_left", "gripper_right")
-
-
 def _vec(v) -> str:
     return " ".join(f"{float(x):.6g}" for x in np.ravel(v))
 
 
-def _gripper_names(task: Task) -> tuple[str, ...]:
-    return ("gripper",) if task.n_grippers == 1 else GRIPPER_BODIES
-
-
 def held_points(task: Task) -> list[int]:
-    """Rope point index held by each gripper."""
-    return [0] if task.n_grippers == 1 else [0, task.n_points - 1]
+    """Rope point index held by each gripper (`Task.held_points`)."""
+    return task.held_points
 
 
 def option_line(sim: SimConfig, gravity: str | None = None) -> str:
@@ -54,7 +47,7 @@ def build_mjcf(task: Task, obstacles: list[Obstacle], start_state: np.ndarray | 
     if start_state is None:
         start_state = np.zeros(task.state_dim)
     grippers = task.grippers(np.asarray(start_state))
-    names = _gripper_names(task)
+    names = task.gripper_names
     lines = [
         f'<mujoco model={quoteattr(model_name)}>',
         '  <compiler autolimits="true"/>',
@@ -85,7 +78,7 @@ def build_mjcf(task: Task, obstacles: list[Obstacle], start_state: np.ndarray | 
     lines += ['  </worldbody>', '  <equality>']
     lines += [grasp_line(name, idx, rope, sim) for name, idx in zip(names, held_points(task))]
     lines.append('  </equality>')
-    if start_state is not None and np.any(start_state):
+    if np.any(start_state):
         qpos, _ = rope_qpos(rope, sim, task.rope_points(np.asarray(start_state)))
         if _pose is not None:  # bodies defined at the start: the joints' own zero (identity) is the start
             qpos = np.concatenate([_pose[:7], np.tile([1.0, 0.0, 0.0, 0.0], (len(_pose) - 7) // 4)])

@@ -79,6 +79,8 @@ class Task:
 
     name: str = ""
     n_grippers: int = 1
+    gripper_names: tuple[str, ...] = ("gripper",)  # simulator body of each gripper, one per gripper
+    gym_id: str | None = None  # the gymnasium env id registered for the task (rope_planning/envs.py), or None
     action_dim: int = 2
     options_type: type[TaskOptions] = TaskOptions
     goal_tolerance: float = 0.05  # m: success when the goal point is this close to the goal
@@ -124,6 +126,11 @@ class Task:
         """[..., S] -> [..., N, 3] rope points (m)."""
         return state[..., 3 * self.n_grippers :].reshape(*state.shape[:-1], self.n_points, 3)
 
+    @property
+    def held_points(self) -> list[int]:
+        """Rope point index held by each gripper (default: one gripper holding point 0)."""
+        return [0]
+
     def pack(self, grippers: np.ndarray, rope: np.ndarray) -> np.ndarray:
         """([..., G, 3], [..., N, 3]) -> [..., S]."""
         lead = rope.shape[:-2]
@@ -145,6 +152,19 @@ class Task:
     def sample_action(self, rng: np.random.Generator) -> np.ndarray:
         """One random action [A] from the reference's data-collection distribution."""
         raise NotImplementedError
+
+    def gripper_moves(self, actions: np.ndarray) -> np.ndarray:
+        """[..., A] actions -> [..., G, 3] the gripper displacements (m) they execute: the clipped action,
+        one block of A/G coordinates per gripper (x, y for a planar task, whose height is fixed)."""
+        g = self.n_grippers
+        per, rest = divmod(self.action_dim, g)
+        if rest or per > 3:
+            raise ValueError(f"task {self.name!r}: {self.action_dim} action numbers are not one displacement per "
+                             f"gripper ({g} grippers)")
+        clipped = self.clip_action(np.asarray(actions, dtype=float))
+        moves = np.zeros((*clipped.shape[:-1], g, 3))
+        moves[..., :per] = clipped.reshape(*clipped.shape[:-1], g, per)
+        return moves
 
     def gripper_targets(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
         """Gripper positions [G, 3] after the action, before any feasibility check."""
@@ -175,7 +195,20 @@ class Task:
         """Largest distance (m) two grippers may be apart, or None (one gripper, or no limit)."""
         return None
 
-    def constraints_ok(self, grippers: np.ndarray, constrained: bool = True) -> bool:
+    def gripper_gap_excess(self, grippers: np.ndarray) -> np.ndarray:
+        """[..., G, 3] -> [...] metres by which gripper pairs lie farther apart than `max_gripper_distance`,
+        summed over the pairs (0 with one gripper or no limit)."""
+        excess = np.zeros(grippers.shape[:-2])
+        limit = self.max_gripper_distance
+        if limit is None:
+            return excess
+        for i in range(self.n_grippers):
+            for j in range(i + 1, self.n_grippers):
+                gap = np.linalg.norm(grippers[..., i, :] - grippers[..., j, :], axis=-1)
+                excess = excess + np.maximum(gap - limit, 0.0)
+        return excess
+
+    def constraints_ok(self, grippers: np.ndarray) -> bool:
         """Task constraints on gripper positions [G, 3] beyond obstacle collision."""
         lo, hi = self.workspace
         return bool(np.all(grippers >= lo - 1e-9) and np.all(grippers <= hi + 1e-9))

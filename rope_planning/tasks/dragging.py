@@ -21,6 +21,7 @@ class DraggingTask(Task):
 
     name = "dragging"
     n_grippers = 1
+    gym_id = "rope_planning/Dragging-v0"
     action_dim = 2
     goal_planar = True
     options_type = DraggingOptions

@@ -38,6 +38,8 @@ class DualArmTask(Task):
 
     name = "dual"
     n_grippers = 2
+    gripper_names = ("gripper_left", "gripper_right")
+    gym_id = "rope_planning/Dual-v0"
     action_dim = 6
     options_type = DualOptions
     options: DualOptions
@@ -85,7 +87,11 @@ class DualArmTask(Task):
     def workspace(self) -> np.ndarray:
         return np.array([self.options.workspace_low, self.options.workspace_high], dtype=float)
 
-    def constraints_ok(self, grippers: np.ndarray, constrained: bool = True) -> bool:
+    @property
+    def held_points(self) -> list[int]:
+        return [0, self.n_points - 1]
+
+    def constraints_ok(self, grippers: np.ndarray) -> bool:
         if not super().constraints_ok(grippers):
             return False
         return bool(np.linalg.norm(grippers[0] - grippers[1]) <= self.max_gripper_distance)

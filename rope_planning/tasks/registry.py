@@ -10,10 +10,20 @@ _REGISTRY: dict[str, type[Task]] = {}
 
 
 def register_task(cls: type[Task]) -> type[Task]:
+    """Register task class `cls` under `cls.name` (a class decorator); the rest of the package reads every
+    task fact (gripper count and names, gym id, ...) from the class."""
     if not cls.name:
         raise ValueError(f"{cls.__name__} has no name")
+    if len(cls.gripper_names) != cls.n_grippers:
+        raise ValueError(f"{cls.__name__} names {len(cls.gripper_names)} grippers, has {cls.n_grippers}")
     _REGISTRY[cls.name] = cls
     return cls
+
+
+def unregister_task(name: str) -> None:
+    """Remove task `name` from the registry (tests that register a task of their own)."""
+    task_class(name)
+    del _REGISTRY[name]
 
 
 def task_names() -> list[str]:

@@ -2,8 +2,8 @@
 
 Each probe builds its own small MJCF around the rope of a task (`RopeConfig` + `SimConfig`, either
 rope model), runs it and returns its figures as a dict. Gravity is off except in the bending probe,
-so tensions come from known applied forces. Forces in N, lengths in m.
-`scripts/physics_check.py --probes` runs them; docs/physics.md records the figures.
+so tensions come from known applied forces. Forces in N, lengths in m. (In scenes/, not sim/: the speed
+probe samples scenes.) `scripts/physics_check.py --probes` runs them; docs/physics.md records the figures.
 """
 
 from __future__ import annotations
@@ -14,10 +14,13 @@ import time
 import mujoco
 import numpy as np
 
+from rope_planning.scenes.scene_generator import generate_scene
 from rope_planning.sim.grasp import grasp_equality
 from rope_planning.sim.mjcf_builder import gripper_line, option_line
+from rope_planning.sim.rope_env import RopeEnv
 from rope_planning.sim.rope_model import RopeHandle, grasp_line, rest_points, rope_lines
 from rope_planning.tasks.base import RopeConfig, SimConfig, Task
+from rope_planning.tasks.feasibility import sample_valid_action
 
 _EQ = int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
 
@@ -229,10 +232,6 @@ def cantilever(rope: RopeConfig, sim: SimConfig, free_length: float = 0.3, secon
 def speed(task: Task, n_actions: int = 40, seed: int = 0, per_scene: int = 20) -> dict:
     """Random valid actions (repeat probability 0.7) in cluttered scenes: physics steps/s and
     actions/s of `RopeEnv.step` per core (CPU time of this process, so other jobs do not count)."""
-    from rope_planning.scenes import generate_scene  # scenes builds on sim: import at call time
-    from rope_planning.tasks.feasibility import sample_valid_action
-    from rope_planning.sim.rope_env import RopeEnv
-
     rng = np.random.default_rng(seed)
     sim_time, steps, done = 0.0, 0, 0
     for k in range(0, n_actions, per_scene):
