@@ -53,10 +53,7 @@ class MppiPlanner:
         lo, hi = task.workspace
         grippers = task.grippers(states)
         violation = (np.maximum(lo - grippers, 0.0) + np.maximum(grippers - hi, 0.0)).sum(axis=(-1, -2))
-        max_gap = task.max_gripper_distance
-        if max_gap is not None and task.n_grippers == 2:
-            gap = np.linalg.norm(grippers[:, 0] - grippers[:, 1], axis=-1)
-            violation += np.maximum(gap - max_gap, 0.0)
+        violation += task.gripper_gap_excess(grippers)
         if self.obstacles:
             rope = scene_sdf(task.rope_points(states), self.obstacles)
             violation += np.maximum(task.rope.radius - rope, 0.0).sum(-1)
