@@ -80,6 +80,10 @@ CHUNK_CASES = {
     "attempts zero": (dict(attempts=lambda a: np.zeros_like(a)), "attempts holds 0"),
     "scene of another task": (dict(scenes=lambda a: np.asarray([s.replace('"task": "dragging"', '"task": "dual"')
                                                                 for s in a])), "is a 'dual' scene"),
+    "duplicate key in a scene": (dict(scenes=lambda a: np.asarray([s.replace('"task": "dragging"',
+                                                                             '"task": "dual", "task": "dragging"')
+                                                                   for s in a])),
+                                 "scenes[0] gives the key 'task' twice in one JSON object"),
 }
 
 

@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 
 from rope_planning.data.physics_checks import physics_problem
+from rope_planning.previews import preview
+from rope_planning.scenes.scene import DuplicateKey, loads_unique
 from rope_planning.tasks import Task
 
 # Rope points may lie up to a rope length beyond the grippers' workspace; more than this beyond that
@@ -126,7 +128,10 @@ def chunk_problems(path: Path, arrays: dict[str, np.ndarray], entry: dict[str, A
     starts = []
     for i, text in enumerate(arrays["scenes"]):
         try:
-            scene = json.loads(str(text))
+            scene = loads_unique(str(text))
+        except DuplicateKey as e:
+            errors.append(f"{path}: scenes[{i}] gives the key {preview(e.key)} twice in one JSON object")
+            break
         except json.JSONDecodeError:
             scene = None
         if not isinstance(scene, dict) or not isinstance(scene.get("obstacles"), list):

@@ -20,7 +20,8 @@ from rope_planning.tasks import Task, make_task, task_from_config
 
 MAX_SCENE_BYTES = 10_000_000  # a scene of 1000 obstacles is ~200 kB
 
-__all__ = ["MAX_SCENE_BYTES", "REQUIRED_FIELDS", "SCENE_FORMAT", "Scene", "SceneError", "start_problem"]
+__all__ = ["MAX_SCENE_BYTES", "REQUIRED_FIELDS", "SCENE_FORMAT", "DuplicateKey", "Scene", "SceneError", "loads_unique",
+           "start_problem"]
 
 
 @dataclass
@@ -85,8 +86,8 @@ class Scene:
             if path.exists() and path.stat().st_size > MAX_SCENE_BYTES:
                 raise SceneError(f"{path}: {path.stat().st_size} bytes, larger than a scene file can be "
                                  f"({MAX_SCENE_BYTES})")
-            data = json.loads(path.read_text(), object_pairs_hook=_unique_keys)
-        except _DuplicateKey as e:
+            data = loads_unique(path.read_text())
+        except DuplicateKey as e:
             raise SceneError(f"{path}: duplicate key {preview(e.key)} in one JSON object (each key may appear "
                              f"once; which value was meant is unclear)") from None
         except FileNotFoundError:
@@ -126,10 +127,15 @@ class Scene:
             raise SceneError(f"goal {np.round(self.goal, 3).tolist()} is inside an obstacle")
 
 
-class _DuplicateKey(ValueError):
+class DuplicateKey(ValueError):
     def __init__(self, key: str):
         super().__init__(key)
         self.key = key
+
+
+def loads_unique(text: str) -> Any:
+    """`json.loads`, refusing a key given twice in one object (`DuplicateKey`, with `.key`)."""
+    return json.loads(text, object_pairs_hook=_unique_keys)
 
 
 def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
@@ -138,7 +144,7 @@ def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key, value in pairs:
         if key in out:
-            raise _DuplicateKey(key)
+            raise DuplicateKey(key)
         out[key] = value
     return out
 
