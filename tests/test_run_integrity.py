@@ -11,7 +11,7 @@ import torch
 from rope_planning.benchmark import run_header
 from rope_planning.benchmark.runner import run_benchmark
 from rope_planning.benchmark.suites import load_suite, make_suite
-from rope_planning.benchmark.trial_functions import synthetic_trial
+from rope_planning.benchmark.trial_functions import TrialFunctionBase, synthetic_trial
 from rope_planning.cli.main import main
 from rope_planning.data import CollectConfig, collect_dataset
 from rope_planning.errors import RopePlanningError
@@ -73,7 +73,7 @@ def test_resume_with_other_settings_names_the_field(suite_dir, tmp_path, capsys,
     assert line.startswith("rope-planning benchmark: error:") and field in line
 
 
-class _Configured:
+class _Configured(TrialFunctionBase):
     """A trial function that reports a planner config, as `PlannerTrial.describe` does."""
 
     def __init__(self, goal_bias: float):

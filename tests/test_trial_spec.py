@@ -7,6 +7,7 @@ import pytest
 
 from rope_planning.benchmark.runner import plan_trials, run_benchmark
 from rope_planning.benchmark.suites import load_suite
+from rope_planning.benchmark.trial_functions import TrialFunctionBase
 from rope_planning.errors import RopePlanningError
 from rope_planning.parallel import BackendConfig
 from rope_planning.planning import PlannerConfig, TrialSpec
@@ -56,7 +57,7 @@ def test_benchmark_jobs_carry_the_runs_spec():
     assert jobs[0].spec.seed == jobs[1].spec.seed != jobs[2].spec.seed  # methods share a scene's seed
 
 
-class _SpecTrial:
+class _SpecTrial(TrialFunctionBase):
     """A trial function taking the whole spec (`run_spec`), as PlannerTrial does."""
 
     budget_clock = "extensions"
@@ -83,6 +84,6 @@ def test_workers_get_the_spec_and_the_header_reads_back_as_it(tmp_path):
     header = json.loads((out / "run.json").read_text())
     for line in (out / "trials.jsonl").read_text().splitlines():
         entry = json.loads(line)
-        assert set(entry) == {"scene", "method", "task", "seed", "budget_s", "record"}  # extensions: no timings
+        assert set(entry) == {"scene", "method", "task", "seed", "budget_s", "record", "provenance"}  # no timings
         spec = TrialSpec.from_run_header(header, entry["method"], entry["seed"])
         assert spec == TrialSpec.from_record(entry["record"]) and spec.config.search.goal_bias == 0.25

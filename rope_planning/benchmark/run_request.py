@@ -10,8 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rope_planning.benchmark.suites import Suite
-from rope_planning.benchmark.trial_functions import (TrialFunction, describe_trial_function, trial_budget_clock,
-                                                     trial_planner_config)
+from rope_planning.benchmark.trial_functions import TrialFunction
 from rope_planning.benchmark.trial_job import TrialJob
 from rope_planning.errors import RopePlanningError
 
@@ -67,7 +66,7 @@ class BenchmarkRequest:
 
     def jobs(self) -> list[TrialJob]:
         return plan_trials(self.suite, self.methods, self.budget_s, self.seed, self.max_scenes,
-                           trial_planner_config(self.trial_fn))
+                           self.trial_fn.planner_config())
 
     def header(self, n_jobs: int) -> dict[str, Any]:
         """The run header's fixed settings (`run_header.merge_header`) for `n_jobs` trials."""
@@ -80,8 +79,8 @@ class BenchmarkRequest:
             "methods": list(self.methods),
             "n_scenes": n_jobs // len(self.methods),
             "budget_s": float(self.budget_s),
-            "budget_clock": trial_budget_clock(self.trial_fn),
+            "budget_clock": str(self.trial_fn.budget_clock),
             "seed": self.seed,
             "trial_function": self.trial_function_name,
-            "trial_config": describe_trial_function(self.trial_fn, suite.task),
+            "trial_config": self.trial_fn.describe(suite.task),
         }

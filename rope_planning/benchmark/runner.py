@@ -41,7 +41,7 @@ from rope_planning.benchmark.run_header import now as _now
 from rope_planning.benchmark.run_request import BenchmarkRequest, plan_trials, trial_seed  # noqa: F401 (re-exported)
 from rope_planning.benchmark.running_notes import RunningNotes, how_it_died
 from rope_planning.benchmark.suites import Suite
-from rope_planning.benchmark.trial_functions import TrialFunction
+from rope_planning.benchmark.trial_functions import PlainTrialFunction, TrialFunction, as_trial_function
 from rope_planning.benchmark.trial_job import TrialJob, WorkerJob, execute_trial  # noqa: F401 (re-exported)
 from rope_planning.benchmark.trial_log import TrialLog
 from rope_planning.errors import RopePlanningError
@@ -104,7 +104,7 @@ def run_benchmark(
     suite: Suite,
     methods: Sequence[str],
     out: str | Path,
-    trial_fn: TrialFunction,
+    trial_fn: TrialFunction | PlainTrialFunction,
     trial_function_name: str,
     budget_s: float = 180.0,
     seed: int = 0,
@@ -115,10 +115,11 @@ def run_benchmark(
     """Run the missing trials of (suite x methods) into `out`; see the module docstring.
 
     Every trial is a `TrialSpec`: the method, `budget_s`, the scene's seed (`trial_seed(seed, i)`) and
-    the trial function's planner config (`trial_planner_config`). `backend`: where the trials run
-    (default: in this process); its `fresh_process` runs each in a new worker process.
+    the trial function's `planner_config()` (a plain function is wrapped: `as_trial_function`). `backend`:
+    where the trials run (default: in this process); its `fresh_process` runs each in a new worker process.
     """
-    request = BenchmarkRequest(suite, tuple(methods), trial_fn, trial_function_name, budget_s, seed, max_scenes)
+    request = BenchmarkRequest(suite, tuple(methods), as_trial_function(trial_fn), trial_function_name, budget_s, seed,
+                               max_scenes)
     return BenchmarkRun(request, Path(out), backend or BackendConfig(), progress).run()
 
 

@@ -1,31 +1,35 @@
-"""Trial functions: what the benchmark runs for one (scene, method) pair.
+"""Trial functions: what the benchmark runs for one (scene, method) pair, under one contract.
 
-A trial function is any picklable callable
-``fn(task_name, scene_path, method, budget_s, seed) -> dict`` that returns a JSON-serialisable
-trial record with at least ``final_distance`` (m), ``time_spent`` (s), ``attempts`` and
-``recoveries`` (lists, or counts), as `rope_planning.planning.TrialRecord.to_dict()` gives. Its
-result must depend only on its arguments, so that a run gives the same records on any worker or
-backend. The benchmark hands every worker a `TrialSpec` (`run_trial_function`): a function with a
-``run_spec(task_name, scene_path, spec)`` method takes it whole, any other its method, budget and seed.
+A trial function is a picklable `TrialFunction`: `run_spec(task_name, scene_path, spec) -> dict` runs
+one `TrialSpec` and returns a JSON-serialisable trial record with at least ``final_distance`` (m),
+``time_spent`` (s), ``attempts`` and ``recoveries`` (lists, or counts), as
+`rope_planning.planning.TrialRecord.to_dict()` gives; `planner_config()` is the config of the specs the
+benchmark makes, `budget_clock` what their budget counts, `describe(task_name)` what the trials depend
+on beyond their arguments (kept fixed by the run header), `check_methods(methods)` refuses unknown
+methods before any trial. Its result must depend only on its arguments, so that a run gives the same
+records on any worker or backend. `TrialFunctionBase` holds the defaults; a plain function
+``fn(task_name, scene_path, method, budget_s, seed) -> dict`` becomes one through `FunctionTrial`
+(`as_trial_function`). `resolve_trial_function` looks a name up in `TRIAL_FUNCTIONS`, or imports
+'package.module:function'.
 
-- `PlannerTrial`: the real one; imports the planner (and the models) lazily, in the worker, and
-  runs every trial with its resolved `PlannerConfig` (which also names the budget clock): the
-  config of the specs the benchmark makes (`trial_planner_config`).
-- `synthetic_trial`: no planning; spends `budget_s` seconds asleep and returns a pseudo-random
-  record drawn from (scene, method, seed). For testing the machinery and seeing its parallelism.
-- `noop_trial`: returns at once; measures the benchmark's own overhead.
+- `PlannerTrial` ('planner'): the real one; imports the planner (and the models) lazily, in the worker,
+  and runs every trial with its resolved `PlannerConfig` (which also names the budget clock).
+- `synthetic_trial` ('synthetic'): no planning; spends `budget_s` seconds asleep and returns a
+  pseudo-random record drawn from (scene, method, seed). For testing the machinery and its parallelism.
+- `noop_trial` ('noop'): returns at once; measures the benchmark's own overhead.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import importlib
+import inspect
 import time
 import zlib
-from collections.abc import Callable
-from functools import lru_cache
+from collections.abc import Callable, Sequence
+from functools import lru_cache, partial
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -33,22 +37,86 @@ from rope_planning.errors import RopePlanningError
 from rope_planning.tasks import task_class
 
 if TYPE_CHECKING:  # imported where used: this module loads without the planner
+    from rope_planning.models.bundle import ModelBundle
     from rope_planning.planning.config import PlannerConfig
     from rope_planning.planning.trial_spec import TrialSpec
 
-TrialFunction = Callable[[str, str, str, float, int], dict[str, Any]]
-BUILTIN_TRIALS = ("planner", "synthetic", "noop")
+PlainTrialFunction = Callable[[str, str, str, float, int], dict[str, Any]]  # (task, scene_path, method, budget_s, seed)
+
+
+@runtime_checkable
+class TrialFunction(Protocol):
+    """The one contract between the benchmark and what it runs per trial (see the module docstring)."""
+
+    @property
+    def budget_clock(self) -> str:
+        """What the budget of its trials counts: robot, wall or extensions."""
+        ...
+
+    def planner_config(self) -> PlannerConfig: ...
+
+    def run_spec(self, task_name: str, scene_path: str, spec: TrialSpec) -> dict[str, Any]: ...
+
+    def describe(self, task_name: str) -> dict[str, Any]: ...
+
+    def check_methods(self, methods: Sequence[str]) -> None: ...
+
+
+class TrialFunctionBase:
+    """The defaults of `TrialFunction`: a wall budget, the default planner config on that clock, nothing to
+    describe, every method accepted, and `run_spec` calling ``self(task_name, scene_path, method, budget_s,
+    seed)``. A subclass defines `__call__` or `run_spec` and overrides what else it needs."""
+
+    budget_clock: str = "wall"
+
+    def planner_config(self) -> PlannerConfig:
+        """The defaults with this function's budget clock (such functions read only method, budget and seed)."""
+        from rope_planning.planning.config import PlannerConfig
+
+        return PlannerConfig(budget_kind=self.budget_clock)
+
+    def run_spec(self, task_name: str, scene_path: str, spec: TrialSpec) -> dict[str, Any]:
+        call: PlainTrialFunction = self  # type: ignore[assignment]  # a subclass without run_spec has __call__
+        return call(task_name, scene_path, spec.method, spec.budget_s, spec.seed)
+
+    def describe(self, task_name: str) -> dict[str, Any]:
+        return {}
+
+    def check_methods(self, methods: Sequence[str]) -> None:
+        return None
+
+
+@dataclasses.dataclass(frozen=True)
+class FunctionTrial(TrialFunctionBase):
+    """A plain function ``fn(task_name, scene_path, method, budget_s, seed)`` as a `TrialFunction`."""
+
+    fn: PlainTrialFunction
+    budget_clock: str = "wall"
+
+    def __call__(self, task_name: str, scene_path: str, method: str, budget_s: float, seed: int) -> dict[str, Any]:
+        return self.fn(task_name, scene_path, method, budget_s, seed)
+
+
+def as_trial_function(fn: TrialFunction | PlainTrialFunction) -> TrialFunction:
+    """`fn` itself when it keeps the `TrialFunction` contract, a `FunctionTrial` when it is a plain function;
+    any other object is refused (subclass `TrialFunctionBase` to keep the contract)."""
+    if isinstance(fn, TrialFunction):
+        return fn
+    if inspect.isroutine(fn) or isinstance(fn, partial):
+        return FunctionTrial(fn)
+    raise RopePlanningError(f"trial function {fn!r} is neither a function fn(task, scene_path, method, budget_s, "
+                            f"seed) nor a TrialFunction (subclass rope_planning.benchmark.TrialFunctionBase)")
 
 
 @lru_cache(maxsize=4)
-def _models(task_name: str, models_dir: str | None) -> Any:
+def _models(task_name: str, models_dir: str | None) -> ModelBundle:
     from rope_planning.models import default_models_dir, load_model_bundle
 
     return load_model_bundle(models_dir or default_models_dir(task_name), task_name)
 
 
 @dataclasses.dataclass(frozen=True)
-class PlannerTrial:
+class PlannerTrial(TrialFunctionBase):
     """Plan and execute one scene with `rope_planning.planning.run_trial`.
 
     `models_dir`: trained model runs to use instead of the task's defaults shipped in data/.
@@ -66,7 +134,7 @@ class PlannerTrial:
 
         return self.config if self.config is not None else PlannerConfig()
 
-    @property
+    @property  # type: ignore[override]  # read from the config
     def budget_clock(self) -> str:
         return str(self.planner_config().trial.budget_kind)
 
@@ -100,7 +168,7 @@ class PlannerTrial:
             raise RopePlanningError(f"models directory not found: {models}")
         return {"planner_config": self.planner_config().to_dict(), "models": bundle_checksums(models)}
 
-    def check_methods(self, methods: list[str]) -> None:
+    def check_methods(self, methods: Sequence[str]) -> None:
         """Refuse unknown method names before any trial starts."""
         from rope_planning.planning import method_names
 
@@ -144,47 +212,24 @@ def noop_trial(task_name: str, scene_path: str, method: str, budget_s: float, se
     return _record(task_name, scene_path, method, budget_s, seed, 0.0, 0.0, [], 0)
 
 
-def trial_budget_clock(fn: TrialFunction) -> str:
-    """What a trial function's budget counts (its `budget_clock`: robot, wall, extensions); "wall" for
-    functions without one (`synthetic` sleeps its budget)."""
-    return str(getattr(fn, "budget_clock", "wall"))
+TRIAL_FUNCTIONS: dict[str, Callable[[str | None, PlannerConfig | None, str], TrialFunction]] = {
+    "planner": PlannerTrial,
+    "synthetic": lambda models_dir, config, device: FunctionTrial(synthetic_trial),
+    "noop": lambda models_dir, config, device: FunctionTrial(noop_trial),
+}
+BUILTIN_TRIALS = tuple(TRIAL_FUNCTIONS)
 
 
-def trial_planner_config(fn: TrialFunction) -> PlannerConfig:
-    """The planner config of the specs a benchmark makes for `fn`: its `planner_config()` (PlannerTrial),
-    else the defaults with `fn`'s budget clock (such functions read only method, budget and seed)."""
-    from rope_planning.planning.config import PlannerConfig
-
-    own = getattr(fn, "planner_config", None)
-    return own() if callable(own) else PlannerConfig(budget_kind=trial_budget_clock(fn))
-
-
-def run_trial_function(fn: TrialFunction, task_name: str, scene_path: str, spec: TrialSpec) -> dict[str, Any]:
-    """Worker side: `fn.run_spec(task_name, scene_path, spec)` where `fn` has one, else
-    `fn(task_name, scene_path, spec.method, spec.budget_s, spec.seed)`."""
-    run_spec = getattr(fn, "run_spec", None)
-    if callable(run_spec):
-        return run_spec(task_name, scene_path, spec)
-    return fn(task_name, scene_path, spec.method, spec.budget_s, spec.seed)
-
-
-def describe_trial_function(fn: TrialFunction, task_name: str) -> dict[str, Any]:
-    """The settings a trial function runs with (its `describe(task_name)`, e.g. the planner config and
-    model checksums); {} for functions without any."""
-    describe = getattr(fn, "describe", None)
-    return describe(task_name) if callable(describe) else {}
-
-
-def resolve_trial_function(spec: str, models_dir: str | None = None, config: Any = None,
+def resolve_trial_function(spec: str, models_dir: str | None = None, config: PlannerConfig | None = None,
                            device: str = "cpu") -> TrialFunction:
-    """`spec`: 'planner', 'synthetic', 'noop', or 'package.module:function' (any importable callable).
-    `config` / `device`: the planner's resolved PlannerConfig and the models' torch device ('planner' only)."""
-    if spec == "planner":
-        return PlannerTrial(models_dir, config, device)
-    if spec == "synthetic":
-        return synthetic_trial
-    if spec == "noop":
-        return noop_trial
+    """`spec`: a name of `TRIAL_FUNCTIONS` ('planner', 'synthetic', 'noop') or 'package.module:function' (an
+    importable plain function or `TrialFunction`). `config` / `device`: the planner's resolved PlannerConfig
+    and the models' torch device ('planner' only)."""
+    make = TRIAL_FUNCTIONS.get(spec)
+    return make(models_dir, config, device) if make is not None else _import_trial_function(spec)
+
+
+def _import_trial_function(spec: str) -> TrialFunction:
     module_name, _, attr = spec.partition(":")
     if not module_name or not attr:
         raise RopePlanningError(
@@ -194,6 +239,6 @@ def resolve_trial_function(spec: str, models_dir: str | None = None, config: Any
         fn = getattr(importlib.import_module(module_name), attr)
     except (ImportError, AttributeError) as e:
         raise RopePlanningError(f"cannot load trial function {spec!r}: {e}") from None
-    if not callable(fn):
+    if not callable(fn) and not isinstance(fn, TrialFunction):
         raise RopePlanningError(f"trial function {spec!r} is not callable")
-    return fn
+    return as_trial_function(fn)

@@ -21,7 +21,7 @@ import numpy as np
 
 from rope_planning.atomic_files import atomic_write_text
 from rope_planning.benchmark.run_header import now as _now
-from rope_planning.benchmark.trial_functions import TrialFunction, run_trial_function
+from rope_planning.benchmark.trial_functions import TrialFunction
 
 if TYPE_CHECKING:  # the planner is imported where trials are planned, so `report` starts without it
     from rope_planning.planning.trial_spec import TrialSpec
@@ -86,7 +86,7 @@ def _execute(fn: TrialFunction, job: TrialJob) -> dict[str, Any]:
     where = f"{socket.gethostname()}:{os.getpid()}"
     t0 = time.perf_counter()
     try:
-        record = _jsonable(run_trial_function(fn, job.task, scene_path, job.spec))
+        record = _jsonable(fn.run_spec(job.task, scene_path, job.spec))
         json.dumps(record)
     except Exception as e:  # noqa: BLE001 - reported per trial, the run goes on
         return {

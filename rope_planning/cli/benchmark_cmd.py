@@ -107,9 +107,7 @@ def run(args: argparse.Namespace) -> int:
         raise RopePlanningError("--config, --set and --budget-clock set the planner; they apply to --trial planner "
                                 "only")
     trial_fn = resolve_trial_function(args.trial, args.models, config, resolve_device(args.device))
-    check = getattr(trial_fn, "check_methods", None)
-    if check:
-        check(methods)
+    trial_fn.check_methods(methods)
     summary = run_benchmark(
         suite,
         methods,
