@@ -105,7 +105,7 @@ def as_trial_function(fn: TrialFunction | PlainTrialFunction) -> TrialFunction:
     if inspect.isroutine(fn) or isinstance(fn, partial):
         return FunctionTrial(fn)
     raise RopePlanningError(f"trial function {fn!r} is neither a function fn(task, scene_path, method, budget_s, "
-                            f"seed) nor a TrialFunction (subclass rope_planning.benchmark.TrialFunctionBase)")
+                            f"seed) nor a TrialFunction (subclass benchmark.trial_functions.TrialFunctionBase)")
 
 
 @lru_cache(maxsize=4)
