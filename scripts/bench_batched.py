@@ -4,7 +4,7 @@
                     one cluttered scene towards an unreachable goal for a fixed count of extensions, the
                     classifier evaluated on every transition (threshold -1: all accepted, so the tree grows)
   model evaluations transitions sent to the dynamics model per second of planning: the runs above, and
-                    MPPI (pytorch_mppi, `mppi_samples` x `mppi_horizon` per pass) on the same model
+                    MPPI (pytorch_mppi, `mppi.samples` x `mppi.horizon` per pass) on the same model
   --profile         timers around each part of a batched_rrt run (per extension: nearest neighbour, gripper
                     validity, dynamics, classifier, the rest)
   time to a plan    CPU seconds (time.process_time: machine load changes it little) of method
@@ -51,11 +51,11 @@ def tree_run(task, scene, dyn, clf, config: PlannerConfig, extensions: int) -> d
 
 
 def mppi_run(task, scene, dyn, fast: bool) -> float:
-    """Model evaluations (predicted states) per second of one MPPI plan call (`mppi_iterations` passes)."""
+    """Model evaluations (predicted states) per second of one MPPI plan call (`mppi.iterations` passes)."""
     config = PlannerConfig()
     planner = MppiPlanner(task, scene.obstacles, scene.goal, fast_dynamics(dyn) if fast else dyn, config.mppi)
     r = planner.plan(scene.start, math.inf, seed=0)
-    return r.stats["passes"] * config.mppi.mppi_horizon * config.mppi.mppi_samples / r.planning_time
+    return r.stats["passes"] * config.mppi.horizon * config.mppi.samples / r.planning_time
 
 
 def quick_suite_scenes(task) -> list[Scene]:

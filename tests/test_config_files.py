@@ -95,10 +95,11 @@ def test_errors_show_a_bounded_preview(tmp_path):
     path.write_text("goal_bias: [" + ", ".join(map(str, range(1, 100_001))) + "]\n")
     with pytest.raises(RopePlanningError) as e:
         load_planner_config(path)
-    assert str(e.value) == "planner setting goal_bias must be a finite number, got [1, 2, 3, 4, 5, ...]"
+    assert str(e.value) == "planner setting search.goal_bias must be a finite number, got [1, 2, 3, 4, 5, ...]"
     path.write_text("".join(f"setting_{i}: 1\n" for i in range(1000)))
     with pytest.raises(RopePlanningError, match=r"^unknown planner setting\(s\): setting_0, setting_1, setting_10, "
-                                                r"setting_100, setting_101 and 995 more \(known: "):
+                                                r"setting_100, setting_101 and 995 more \(known in planner config: "
+                                                r"search, gate, recovery, trial, mppi\)$"):
         load_planner_config(path)
     with pytest.raises(RopePlanningError) as e:
         load_planner_config(None, ["planner=" + "x" * 10_000])

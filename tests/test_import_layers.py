@@ -14,7 +14,7 @@ ROOT = Path(rope_planning.__file__).parent
 # Lowest first; a package may import any package of a lower layer, none of its own layer or above.
 LAYERS = [
     {"errors", "version", "configs", "atomic_files", "previews"},
-    {"shipped_files", "parallel", "run_folders", "safe_yaml"},
+    {"shipped_files", "parallel", "run_folders", "safe_yaml", "typed_config"},
     {"geometry"},
     {"tasks"},
     {"sim"},

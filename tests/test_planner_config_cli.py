@@ -89,17 +89,19 @@ def test_plan_record_is_byte_for_byte_the_same_under_an_extension_budget(kinemat
     assert files[0].read_bytes() == files[1].read_bytes()
     record = json.loads(files[0].read_text())
     assert record["budget_clock"] == "extensions" and record["time_spent"] is None
-    assert record["config"]["attempt_extensions"] == 300 and record["extensions_used"] <= 900 + 300
+    assert record["record_format"] == 3 and record["config"]["trial"]["attempt_extensions"] == 300
+    assert record["extensions_used"] <= 900 + 300
     assert "extensions" in capsys.readouterr().out
 
 
 def test_plan_uses_the_config_file_and_overrides(kinematic, scene_file, tmp_path):
-    (tmp_path / "p.yaml").write_text("goal_bias: 0.2\nrecovery_samples: 8\n")
+    (tmp_path / "p.yaml").write_text("search:\n  goal_bias: 0.2\nrecovery:\n  samples: 8\n")
     out = tmp_path / "r.json"
     assert main(["plan", "--scene", str(scene_file), "--config", str(tmp_path / "p.yaml"), "--planner", "EST",
                  "--record", str(out), "--quiet", *FAST, "goal_bias=0.3"]) == 0
     config = json.loads(out.read_text())["config"]
-    assert (config["goal_bias"], config["recovery_samples"], config["planner"], config["budget_kind"]) == \
+    assert (config["search"]["goal_bias"], config["recovery"]["samples"], config["search"]["planner"],
+            config["trial"]["budget_kind"]) == \
         (0.3, 8, "EST", "extensions")
 
 
@@ -114,7 +116,8 @@ def test_benchmark_carries_the_config_to_every_trial_and_the_header(kinematic, s
     assert _bench(suite, out, "goal_bias=0.1") == 0
     header = json.loads((out / "run.json").read_text())
     resolved = header["trial_config"]["planner_config"]
-    assert header["budget_clock"] == "extensions" and resolved["goal_bias"] == 0.1
+    assert header["format"] == 4 and header["budget_clock"] == "extensions"
+    assert resolved["search"]["goal_bias"] == 0.1
     assert resolved == load_planner_config(overrides=["budget_kind=extensions", "attempt_extensions=300",
                                                       "trial_extensions=900", "goal_bias=0.1"]).to_dict()
     lines = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
@@ -123,7 +126,7 @@ def test_benchmark_carries_the_config_to_every_trial_and_the_header(kinematic, s
     # a resume with another setting is refused, naming it; the trials are kept
     message = _error(capsys, ["benchmark", "--suite", str(suite), "--methods", "no-classifier", "--models",
                               str(tmp_path / "M"), "--out", str(out), "--quiet", *FAST, "goal_bias=0.2"])
-    assert "trial_config.planner_config.goal_bias is 0.1 there, 0.2 now" in message
+    assert "trial_config.planner_config.search.goal_bias is 0.1 there, 0.2 now" in message
     assert len((out / "trials.jsonl").read_text().splitlines()) == 4
     assert main(["report", str(out)]) == 0
     printed = capsys.readouterr().out

@@ -10,7 +10,7 @@ from rope_planning.planning.mppi_planner import MppiPlanner
 from rope_planning.scenes import generate_scene
 from rope_planning.tasks import make_task
 
-CONFIG = MppiConfig(mppi_samples=32, mppi_horizon=4, mppi_iterations=3)
+CONFIG = MppiConfig(samples=32, horizon=4, iterations=3)
 
 
 def _mppi(task, scene):
@@ -33,8 +33,8 @@ def test_extension_budget_bounds_the_passes():
     task = make_task("dragging")
     scene = generate_scene(task, "free", 2)
     planner = _mppi(task, scene)
-    one = planner.plan(scene.start, math.inf, seed=0, max_extensions=CONFIG.mppi_horizon)
-    assert one.stats["passes"] == 1 and one.stats["extensions"] == CONFIG.mppi_horizon
+    one = planner.plan(scene.start, math.inf, seed=0, max_extensions=CONFIG.horizon)
+    assert one.stats["passes"] == 1 and one.stats["extensions"] == CONFIG.horizon
     full = _mppi(task, scene).plan(scene.start, math.inf, seed=0, max_extensions=10 ** 6)
-    assert full.stats["passes"] == CONFIG.mppi_iterations
+    assert full.stats["passes"] == CONFIG.iterations
     assert full.actions.shape == (1, task.action_dim) and np.all(np.isfinite(full.planned_states))

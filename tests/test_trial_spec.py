@@ -21,7 +21,9 @@ def test_dict_view_round_trips_and_names_the_run_header_key():
     spec = TrialSpec("classifier", 42.5, 7, PlannerConfig(goal_bias=0.2, budget_kind="extensions"))
     d = json.loads(json.dumps(spec.to_dict()))
     assert set(d) == {"method", "budget_s", "seed", "planner_config"}
-    assert d["planner_config"] == spec.config.to_flat_dict()
+    assert d["planner_config"] == spec.config.to_dict()
+    assert list(d["planner_config"]) == ["search", "gate", "recovery", "trial", "mppi"]
+    assert d["planner_config"]["search"]["goal_bias"] == 0.2
     assert TrialSpec.from_dict(d) == spec
     assert spec.budget_clock == "extensions" and TrialSpec("a").config == PlannerConfig()
 
@@ -42,6 +44,22 @@ def test_spec_from_an_existing_run_header_is_the_one_its_records_ran():
         spec = TrialSpec.from_run_header(header, entry["method"], entry["seed"])
         assert spec == TrialSpec.from_record(entry["record"])
         assert spec.budget_s == entry["budget_s"] and spec.budget_clock == header["budget_clock"]
+
+
+def test_flat_configs_of_older_headers_and_records_read_as_the_nested_ones():
+    """Run headers before format 4 and records before format 3 stored the flat names (`mppi_samples`)."""
+    config = PlannerConfig(goal_bias=0.2, mppi_samples=64, recovery_noise=0.01, budget_kind="extensions")
+    flat = {"planner": "RRT", "goal_bias": 0.2, "mppi_samples": 64, "recovery_noise": 0.01, "budget_kind": "extensions"}
+    header = {"budget_s": 5.0, "trial_config": {"planner_config": flat}}
+    nested = {"budget_s": 5.0, "trial_config": {"planner_config": config.to_dict()}}
+    assert TrialSpec.from_run_header({**header, "format": 3}, "a", 1) == \
+        TrialSpec.from_run_header({**nested, "format": 4}, "a", 1) == TrialSpec("a", 5.0, 1, config)
+    record = {"method": "a", "budget_s": 5.0, "seed": 1}
+    assert TrialSpec.from_record({**record, "config": flat, "record_format": 2}) == \
+        TrialSpec.from_record({**record, "config": config.to_dict(), "record_format": 3}) == \
+        TrialSpec("a", 5.0, 1, config)
+    with pytest.raises(RopePlanningError, match=r"^unknown planner setting\(s\): mppi_sample "):
+        TrialSpec.from_record({**record, "config": {"mppi_sample": 1}, "record_format": 2})
 
 
 def test_a_header_without_planner_config_is_refused():
@@ -71,7 +89,7 @@ class _SpecTrial(TrialFunctionBase):
     def run_spec(self, task_name, scene_path, spec):
         return {"method": spec.method, "task": task_name, "seed": spec.seed, "budget_s": spec.budget_s,
                 "final_distance": 0.0, "time_spent": None, "attempts": [], "recoveries": [],
-                "config": spec.config.to_dict()}
+                "config": spec.config.to_dict(), "record_format": 3}
 
     def __call__(self, *args):
         raise AssertionError("a function with run_spec gets the spec")

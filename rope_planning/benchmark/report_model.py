@@ -41,7 +41,7 @@ class RunHeader:
     seed: int | None = None  # the run seed (trial seeds derive from it per scene)
     trial_function: str | None = None
     n_scenes: int | None = None
-    planner_config: dict[str, Any] | None = None  # the resolved PlannerConfig, flat view (run.json trial_config)
+    planner_config: dict[str, Any] | None = None  # the resolved PlannerConfig (run.json trial_config)
     suite: str | None = None  # the suite folder
     methods: list[str] | None = None  # in the order the run lists them
 
@@ -58,8 +58,11 @@ class RunHeader:
     def config_lines(self) -> list[str]:
         """The budget clock and the resolved planner config, as printable lines ([] when unknown)."""
         lines = [f"budget clock: {self.budget_clock}"] if self.budget_clock else []
-        if isinstance(self.planner_config, dict):
-            lines.append("planner config: " + ", ".join(f"{k}={json.dumps(v)}" for k, v in self.planner_config.items()))
+        if isinstance(self.planner_config, dict):  # nested (run header format 4): one dotted key per setting
+            pairs: list[tuple[str, Any]] = []
+            for k, v in self.planner_config.items():
+                pairs += [(f"{k}.{sk}", sv) for sk, sv in v.items()] if isinstance(v, dict) else [(k, v)]
+            lines.append("planner config: " + ", ".join(f"{k}={json.dumps(v)}" for k, v in pairs))
         return lines
 
 

@@ -5,10 +5,13 @@ because its trials could not be compared with the ones already there): format, t
 budget, budget clock (robot, wall, extensions: planning/trial_clock.py), seed, trial function,
 `trial_config` (for the planner: the full resolved `PlannerConfig` and the SHA-256 of every model
 checkpoint) and package version. New fields (say, of a later record format) go in `FIXED_SETTINGS`
-with a `RUN_FORMAT` bump, so older folders are refused by name rather than mixed. Methods and scenes may be added on
-resume: every (scene, method) trial is still run with the same settings. What code ran each session
-(git revision, library versions: `rope_planning.version.provenance`) is recorded in its `sessions` entry
-and on every trial line, and never compared: a resume from another commit or library build goes on.
+with a `RUN_FORMAT` bump, so older folders are refused by name rather than mixed. A change of form only is
+read, not refused: a format-3 header (the planner config flat) is taken as the format-4 one it stands for
+(`_upgraded`), so a run folder written before format 4 resumes, and is compared setting by setting.
+Methods and scenes may be added on resume: every (scene, method) trial is still run with the same settings.
+What code ran each session (git revision, library versions: `rope_planning.version.provenance`) is recorded
+in its `sessions` entry and on every trial line, and never compared: a resume from another commit or
+library build goes on.
 """
 
 from __future__ import annotations
@@ -22,7 +25,8 @@ from rope_planning.atomic_files import atomic_write_text
 from rope_planning.errors import OutputFolderError
 from rope_planning.version import __version__
 
-RUN_FORMAT = 3  # 2: trial_config and package_version are fixed settings; 3: budget_clock
+# 2: trial_config and package_version are fixed settings; 3: budget_clock; 4: the planner config nested
+RUN_FORMAT = 4
 RUN_MANIFEST = "run.json"
 FIXED_SETTINGS = ("format", "task", "suite_id", "budget_s", "budget_clock", "seed", "trial_function",
                   "trial_config", "package_version")
@@ -50,6 +54,19 @@ def _first_difference(old: Any, new: Any, key: str) -> str | None:
     return None if old == new else f"{key} is {old!r:.60} there, {new!r:.60} now"
 
 
+def _upgraded(header: dict[str, Any]) -> dict[str, Any]:
+    """A format-3 header as format 4: its flat `trial_config.planner_config` in the nested form (keys
+    renamed only, so a setting that differs still shows by name); any other header unchanged."""
+    from rope_planning.planning.config import nest_flat  # the planner's own table of flat names
+
+    trial_config = header.get("trial_config")
+    if header.get("format") != 3 or not isinstance(trial_config, dict):
+        return header
+    if isinstance(trial_config.get("planner_config"), dict):
+        trial_config = {**trial_config, "planner_config": nest_flat(trial_config["planner_config"])}
+    return {**header, "format": 4, "trial_config": trial_config}
+
+
 def _has_results(out: Path, files: tuple[str, ...]) -> bool:
     return any((out / f).is_file() and (out / f).stat().st_size > 0 for f in files)
 
@@ -72,6 +89,7 @@ def merge_header(out: Path, asked: dict[str, Any], result_files: tuple[str, ...]
     if not isinstance(old, dict) or not isinstance(old.get("methods"), list) or \
             not isinstance(old.get("sessions"), list) or not isinstance(old.get("n_scenes"), int):
         raise OutputFolderError(f"{path}: not a benchmark run header (methods, n_scenes, sessions)", path, "new")
+    old = _upgraded(old)
     for key in FIXED_SETTINGS:
         if key not in old:
             raise OutputFolderError(f"{out} holds a run whose header has no {key} (written by an older version): "

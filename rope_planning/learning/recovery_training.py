@@ -19,7 +19,7 @@ from rope_planning.learning.recovery_evaluation import CHOOSERS, timed_escape_fi
 from rope_planning.learning.recovery_labels import WorldCache, true_recovery_probability
 from rope_planning.learning.training import FitResult, fit, prepare_run_dir
 from rope_planning.learning.trajectories import split_indices
-from rope_planning.models.config import RecoveryConfig, config_to_dict
+from rope_planning.models.config import RecoveryModelConfig, config_to_dict
 from rope_planning.models.recovery import LearnedRecovery
 from rope_planning.sim import RopeEnv
 from rope_planning.tasks.feasibility import sample_valid_actions
@@ -100,7 +100,7 @@ def weighted_bce(model: LearnedRecovery, x: torch.Tensor, y: torch.Tensor, pos_w
     return loss
 
 
-def train_recovery(dynamics: Any, classifier: Any, data: Dataset, config: RecoveryConfig,
+def train_recovery(dynamics: Any, classifier: Any, data: Dataset, config: RecoveryModelConfig,
                    out: str | Path | None = None, sources: dict[str, str] | None = None, progress: bool = True,
                    device: str = "cpu") -> tuple[LearnedRecovery, FitResult, dict[str, Any]]:
     """Label `data`, train on stuck-state examples of the training trajectories on torch `device`;

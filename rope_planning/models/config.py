@@ -8,25 +8,18 @@ keys for the training section: `hidden=[512,512]`, `train.horizon=10`, `variant=
 from __future__ import annotations
 
 import dataclasses
-import math
-import types
-import typing
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from rope_planning.errors import RopePlanningError
-from rope_planning.previews import name_list, preview
+from rope_planning.previews import preview
 from rope_planning.safe_yaml import load_yaml_file, load_yaml_text
 from rope_planning.tasks import task_class, task_names
+from rope_planning.typed_config import ConfigError, Wording, from_dict  # ConfigError: raised by both
 
 DYNAMICS_VARIANTS = ("deterministic", "gaussian", "ensemble", "dropout", "pe")
 CLASSIFIER_ENCODERS = ("sdf", "grid")
-
-
-class ConfigError(RopePlanningError, ValueError):
-    """A model configuration that cannot be used (unknown preset, key or value)."""
 
 
 @dataclass
@@ -125,7 +118,7 @@ class ClassifierConfig:
 
 
 @dataclass
-class RecoveryConfig:
+class RecoveryModelConfig:
     """Recovery network: predicted fraction of sampled actions accepted after taking this action."""
 
     kind: str = "recovery"
@@ -139,15 +132,16 @@ class RecoveryConfig:
 
 
 CONFIG_TYPES: dict[str, type] = {"dynamics": DynamicsConfig, "classifier": ClassifierConfig,
-                                 "recovery": RecoveryConfig}
+                                 "recovery": RecoveryModelConfig}
 
 # Label thresholds (m, flattened rope vector): each task's `label_threshold` (the reference's; REFERENCE.md).
 DEFAULT_THRESHOLDS = {n: task_class(n).label_threshold for n in task_names() if task_class(n).label_threshold}
 
 
 def preset_names() -> list[str]:
+    """The model presets (configs/*.yaml but the planner presets, configs/planner_*.yaml)."""
     return sorted(p.name[:-5] for p in resources.files("rope_planning.configs").iterdir()
-                  if p.name.endswith(".yaml"))
+                  if p.name.endswith(".yaml") and not p.name.startswith("planner_"))
 
 
 def _read_preset(name_or_path: str | Path) -> dict[str, Any]:
@@ -168,14 +162,16 @@ def _read_preset(name_or_path: str | Path) -> dict[str, Any]:
     return data
 
 
-def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
-    """`["a=1", "train.lr=3e-4"]` applied to a nested dict (values parsed as YAML)."""
+def apply_overrides(data: dict[str, Any], overrides: list[str],
+                    aliases: dict[str, str] | None = None) -> dict[str, Any]:
+    """`["a=1", "train.lr=3e-4"]` applied to a nested dict (values parsed as YAML); a key of `aliases`
+    stands for its dotted key (the planner's flat names); messages quote the override as given."""
     out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
     for item in overrides:
         if "=" not in item:
             raise ConfigError(f"override {preview(item)} is not key=value")
         key, value = item.split("=", 1)
-        parts = key.strip().split(".")
+        parts = (aliases or {}).get(key.strip(), key.strip()).split(".")
         node = out
         for p in parts[:-1]:
             node = node.setdefault(p, {})
@@ -204,54 +200,10 @@ def config_from_dict(data: dict[str, Any], kind: str | None = None) -> Any:
     if data.get("kind", kind) != kind:
         raise ConfigError(f"config is for a {preview(data['kind'])} model, expected {kind!r}")
     cls = CONFIG_TYPES[kind]
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(data) - names
-    if unknown:
-        raise ConfigError(f"unknown {kind} config key(s): {name_list(sorted(map(str, unknown)))}")
-    train = data.get("train") or {}
-    if not isinstance(train, dict):
-        raise ConfigError("config section 'train' must be a mapping")
-    train_names = {f.name for f in dataclasses.fields(TrainConfig)}
-    if set(train) - train_names:
-        raise ConfigError(f"unknown train config key(s): {name_list(sorted(map(str, set(train) - train_names)))}")
-    base_train = dataclasses.asdict(cls().train)
-    fields = {k: v for k, v in data.items() if k != "train"} | {"kind": kind}
-    _check_types(cls, fields, "")
-    _check_types(TrainConfig, train, "train.")
     try:
-        return cls(**fields, train=TrainConfig(**(base_train | train)))
+        return from_dict(cls, {**data, "kind": kind}, wording=Wording(top=kind))
     except TypeError as e:
         raise ConfigError(f"invalid {kind} config: {e}") from None
-
-
-def _type_ok(value: Any, hint: Any) -> bool:
-    origin = typing.get_origin(hint)
-    if origin in (types.UnionType, typing.Union):
-        return any(_type_ok(value, h) for h in typing.get_args(hint))
-    if hint is type(None):
-        return value is None
-    if origin is list:
-        (item,) = typing.get_args(hint)
-        return isinstance(value, list) and all(_type_ok(v, item) for v in value)
-    if hint is bool:
-        return isinstance(value, bool)
-    if hint is int:
-        return isinstance(value, int) and not isinstance(value, bool)
-    if hint is float:
-        return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if hint is str:
-        return isinstance(value, str)
-    return True  # nested sections are checked on their own
-
-
-def _check_types(cls: type, values: dict[str, Any], prefix: str) -> None:
-    """Every value has its field's type (ints for int, finite numbers for float, lists of ints ...)."""
-    hints = typing.get_type_hints(cls)
-    for key, value in values.items():
-        hint = hints.get(key)
-        if hint is not None and not _type_ok(value, hint):
-            shown = hint.__name__ if isinstance(hint, type) else str(hint).replace("typing.", "")
-            raise ConfigError(f"config {prefix}{key} must be {shown}, got {preview(value)}")
 
 
 def load_config(kind: str, preset: str | Path | None = None, overrides: list[str] | None = None) -> Any:

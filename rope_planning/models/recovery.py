@@ -19,7 +19,7 @@ from torch import nn
 from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.models.checkpoint import CheckpointedModel, restore_checkpoint
 from rope_planning.models.checkpoint_checks import check_trained_with
-from rope_planning.models.config import RecoveryConfig, config_from_dict
+from rope_planning.models.config import RecoveryModelConfig, config_from_dict
 from rope_planning.models.features import sdf_feature_dim, sdf_features, to_local
 from rope_planning.models.networks import EnsembleMLP, Normalizer
 from rope_planning.tasks import Task
@@ -28,7 +28,7 @@ from rope_planning.tasks import Task
 class RecoveryNet(nn.Module):
     """features [B, F] -> logit [B] of the recovery probability."""
 
-    def __init__(self, in_dim: int, config: RecoveryConfig):
+    def __init__(self, in_dim: int, config: RecoveryModelConfig):
         super().__init__()
         self.norm = Normalizer(in_dim)
         self.mlp = EnsembleMLP(in_dim, 1, config.hidden, 1, 0.0, config.train.seed)
@@ -42,7 +42,7 @@ class LearnedRecovery(CheckpointedModel):
 
     kind = "recovery"
 
-    def __init__(self, task: Task, config: RecoveryConfig, dataset_id: str = ""):
+    def __init__(self, task: Task, config: RecoveryModelConfig, dataset_id: str = ""):
         self.task = task
         self.config = config
         self.dataset_id = dataset_id

@@ -1,7 +1,8 @@
 """One typed, frozen settings object per planning component; `PlannerConfig` (config.py) composes them.
 
 SearchConfig: the tree search (OMPL planners, batched RRT, the gated extender). GateConfig: the
-transition gates. RecoveryConfig: the learned recovery policy. TrialConfig: the plan-execute-recover
+transition gates. RecoveryPolicyConfig: the learned recovery policy (the recovery network's training
+config is models/config.py's RecoveryModelConfig). TrialConfig: the plan-execute-recover
 loop and its budget (planning/trial_clock.py). MppiConfig: the MPPI planner. Units: seconds and metres.
 Each validates itself on construction and refuses bad values in one line (RopePlanningError).
 """
@@ -11,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from rope_planning.errors import RopePlanningError
+from rope_planning.planning.trial_clock import CLOCK_KINDS
 from rope_planning.previews import preview
 from rope_planning.tasks import Task
 
@@ -19,21 +21,22 @@ OMPL_PLANNERS = ("RRT", "KPIECE1", "EST")  # the OMPL control planners offered
 PLANNER_NAMES = OMPL_PLANNERS + ("batched_rrt",)
 # Known to OMPL but not offered, with the reason (refused in one line naming it).
 NOT_OFFERED_PLANNERS = {"SST": "ompl 2.0.1's Python bindings declare control.SST without a constructor"}
-BUDGET_KINDS = ("robot", "wall", "extensions")  # planning/trial_clock.py
 LEGACY_BUDGET_KINDS = {"time": "wall"}  # older configs and run headers
 
 
 def _check_positive(obj: object, strict: tuple[str, ...] = (), nonneg: tuple[str, ...] = (),
-                    at_least_one: tuple[str, ...] = ()) -> None:
+                    at_least_one: tuple[str, ...] = (), section: str = "") -> None:
+    """Refuse the first setting out of range, named `section.name` (section: where a bare name is ambiguous)."""
+    where = f"{section}." if section else ""
     for name in strict:
         if not getattr(obj, name) > 0:
-            raise RopePlanningError(f"{name} must be > 0, got {preview(getattr(obj, name))}")
+            raise RopePlanningError(f"{where}{name} must be > 0, got {preview(getattr(obj, name))}")
     for name in nonneg:
         if not getattr(obj, name) >= 0:
-            raise RopePlanningError(f"{name} must be >= 0, got {preview(getattr(obj, name))}")
+            raise RopePlanningError(f"{where}{name} must be >= 0, got {preview(getattr(obj, name))}")
     for name in at_least_one:
         if getattr(obj, name) < 1:
-            raise RopePlanningError(f"{name} must be >= 1, got {preview(getattr(obj, name))}")
+            raise RopePlanningError(f"{where}{name} must be >= 1, got {preview(getattr(obj, name))}")
 
 
 @dataclass(frozen=True)
@@ -99,14 +102,14 @@ class GateConfig:
 
 
 @dataclass(frozen=True)
-class RecoveryConfig:
+class RecoveryPolicyConfig:
     """The learned recovery policy (planning/recovery_policy.py)."""
 
-    recovery_samples: int = 32
-    recovery_noise: float = 0.02  # std of the noise added to recovery scores
+    samples: int = 32  # candidate actions scored per recovery
+    noise: float = 0.02  # std of the noise added to recovery scores
 
     def __post_init__(self) -> None:
-        _check_positive(self, nonneg=("recovery_noise",), at_least_one=("recovery_samples",))
+        _check_positive(self, nonneg=("noise",), at_least_one=("samples",), section="recovery")
 
 
 @dataclass(frozen=True)
@@ -131,9 +134,9 @@ class TrialConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "budget_kind", LEGACY_BUDGET_KINDS.get(self.budget_kind, self.budget_kind))
-        if self.budget_kind not in BUDGET_KINDS:
+        if self.budget_kind not in CLOCK_KINDS:
             raise RopePlanningError(f"unknown budget_kind {preview(self.budget_kind)} "
-                                    f"(choose from {', '.join(BUDGET_KINDS)})")
+                                    f"(choose from {', '.join(CLOCK_KINDS)})")
         if self.attempt_extensions < 1 or self.trial_extensions < 1:
             raise RopePlanningError("attempt_extensions and trial_extensions must be >= 1")
         _check_positive(self, strict=("attempt_time_s",), nonneg=("execution_reserve_s",),
@@ -144,12 +147,12 @@ class TrialConfig:
 class MppiConfig:
     """The MPPI planner (planning/mppi_planner.py)."""
 
-    mppi_samples: int = 256
-    mppi_horizon: int = 12
-    mppi_lambda: float = 0.05
-    mppi_iterations: int = 3  # MPPI optimisation passes before each executed action
-    collision_penalty: float = 10.0  # MPPI cost per metre of penetration
+    samples: int = 256  # sampled control sequences per pass
+    horizon: int = 12  # actions per sequence
+    temperature: float = 0.05  # MPPI's lambda
+    iterations: int = 3  # optimisation passes before each executed action
+    collision_penalty: float = 10.0  # cost per metre of penetration
 
     def __post_init__(self) -> None:
-        _check_positive(self, strict=("mppi_lambda",), nonneg=("collision_penalty",),
-                        at_least_one=("mppi_samples", "mppi_horizon", "mppi_iterations"))
+        _check_positive(self, strict=("temperature",), nonneg=("collision_penalty",),
+                        at_least_one=("samples", "horizon", "iterations"), section="mppi")

@@ -4,7 +4,7 @@ Receding horizon: each `plan` call runs a few MPPI passes from the current state
 action of the nominal sequence (made valid if needed: shortened towards zero, the zero action always
 being valid). Cost per predicted state: goal distance (m) + `collision_penalty` x (rope penetration
 into obstacles + gripper penetration + gripper distance outside the workspace and constraints).
-One pass costs `mppi_horizon` batched model calls, reported as that many "extensions" (the unit of an
+One pass costs `mppi.horizon` batched model calls, reported as that many "extensions" (the unit of an
 extension budget); the samples of a call are drawn from `seed` alone.
 """
 
@@ -69,10 +69,10 @@ class MppiPlanner:
         c, task = self.config, self.task
         half = 0.5 * (task.action_high - task.action_low)
         sigma = torch.diag(torch.as_tensor(half ** 2, dtype=torch.float64))
-        U = self.nominal if self.nominal is not None else torch.zeros(c.mppi_horizon, task.action_dim,
-                                                                        dtype=torch.float64)
-        return MPPI(self._dynamics, self._running_cost, task.state_dim, sigma, num_samples=c.mppi_samples,
-                    horizon=c.mppi_horizon, lambda_=c.mppi_lambda, U_init=U,
+        U = self.nominal if self.nominal is not None else torch.zeros(c.horizon, task.action_dim,
+                                                                   dtype=torch.float64)
+        return MPPI(self._dynamics, self._running_cost, task.state_dim, sigma, num_samples=c.samples,
+                    horizon=c.horizon, lambda_=c.temperature, U_init=U,
                     u_min=torch.as_tensor(task.action_low, dtype=torch.float64),
                     u_max=torch.as_tensor(task.action_high, dtype=torch.float64))
 
@@ -85,16 +85,16 @@ class MppiPlanner:
 
     def plan(self, start: np.ndarray, time_limit: float, seed: int = 0,
              max_extensions: int | None = None, clock: Callable[[], float] | None = None) -> PlanResult:
-        """Up to `mppi_iterations` passes from `start` [S]: fewer when `time_limit` s (math.inf: no
-        clock) run out or when `max_extensions` (model calls, `mppi_horizon` per pass) allow fewer; at
+        """Up to `mppi.iterations` passes from `start` [S]: fewer when `time_limit` s (math.inf: no
+        clock) run out or when `max_extensions` (model calls, `mppi.horizon` per pass) allow fewer; at
         least one pass. -> the first action of the optimised sequence. `clock`: what the time limit
         and `planning_time` are read from (s; default: wall clock, `time.perf_counter`)."""
         clock = clock or time.perf_counter
         t0 = clock()
         start = np.asarray(start, dtype=float)
         c = self.config
-        n_passes = c.mppi_iterations if max_extensions is None else \
-            max(1, min(c.mppi_iterations, max_extensions // c.mppi_horizon))
+        n_passes = c.iterations if max_extensions is None else \
+            max(1, min(c.iterations, max_extensions // c.horizon))
         with torch.random.fork_rng():
             torch.manual_seed(int(seed) % 2 ** 63)
             mppi = self._controller()
@@ -111,6 +111,6 @@ class MppiPlanner:
         planned = rollout_plan(self.dynamics, start, action[None], self.obstacles)
         return PlanResult(status="exact" if reached else "approximate", actions=action[None], planned_states=planned,
                           predicted_distance=float(self.task.goal_distance(full[-1], self.goal)),
-                          planning_time=clock() - t0, tree_size=passes * c.mppi_samples,
-                          stats={"passes": passes, "horizon": c.mppi_horizon,
-                                 "extensions": passes * c.mppi_horizon})
+                          planning_time=clock() - t0, tree_size=passes * c.samples,
+                          stats={"passes": passes, "horizon": c.horizon,
+                                 "extensions": passes * c.horizon})

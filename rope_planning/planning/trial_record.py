@@ -8,7 +8,8 @@ Record format 2 (`RECORD_FORMAT`) adds what lets a record be checked on its own 
 figures of `benchmark/plan_fidelity.py`: the goal and its tolerance, the true state after every
 attempt (`PlanningAttempt.state_after`), per executed action whether it touched an obstacle
 (`obstacle_contacts`) and the count of overstretched actions. Format-1 records (no `record_format`
-key) read back with those fields None.
+key) read back with those fields None. Format 3 stores `config` (the `PlannerConfig`) nested, `search:`,
+`gate:`, `recovery:`, `trial:`, `mppi:`; an older record's flat `config` reads back in that form.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from rope_planning.errors import RopePlanningError
 from rope_planning.version import __version__
 
 STOP_REASONS = ("success", "budget", "max_replans", "stuck", "sim_failure", "dropped")  # dropped: grasp failed
-RECORD_FORMAT = 2  # 1: no goal, attempt states, contacts or overstretch count
+RECORD_FORMAT = 3  # 1: no goal, attempt states, contacts or overstretch count; 2: config flat
 
 
 @dataclass
@@ -76,7 +77,7 @@ class TrialRecord:
     attempts: list[PlanningAttempt] = field(default_factory=list)
     recoveries: list[RecoveryEvent] = field(default_factory=list)
     executed_actions: list[list[float]] = field(default_factory=list)
-    config: dict[str, Any] = field(default_factory=dict)
+    config: dict[str, Any] = field(default_factory=dict)  # PlannerConfig.to_dict(): nested
     budget_clock: str = "wall"  # what time_spent/planning_time count: robot, wall, extensions (no clock)
     extensions_used: int = 0  # tree extensions (MPPI: model calls) of all attempts
     version: str = __version__
@@ -110,6 +111,10 @@ class TrialRecord:
             raise RopePlanningError(f"trial record format {d['record_format']!r} is not one this version reads "
                                     f"(1..{RECORD_FORMAT})")
         d |= {k: float("inf") for k in _DISTANCES if d.get(k) is None}
+        if d["record_format"] < 3 and isinstance(d.get("config"), dict):
+            from rope_planning.planning.config import nest_flat  # the one table of the flat names
+
+            d["config"] = nest_flat(d["config"])
         d["attempts"] = [PlanningAttempt(**a) for a in d.get("attempts", [])]
         d["recoveries"] = [RecoveryEvent(**r) for r in d.get("recoveries", [])]
         return cls(**d)

@@ -1,9 +1,10 @@
 """What one trial is asked to do: `TrialSpec` (method, budget, seed, planner settings), frozen and typed.
 
 `run_trial`, `rope-planning plan` and the benchmark's workers take one. Its dict view (`to_dict`) uses
-the names the files already store: a trial record's `method`, `budget_s`, `seed`, and the flat
-`PlannerConfig` view a run header keeps as `trial_config.planner_config` (and a record as `config`);
-`from_run_header` and `from_record` read a spec back from those files as they are written today.
+the names the files store: a trial record's `method`, `budget_s`, `seed`, and the nested `PlannerConfig`
+form a run header keeps as `trial_config.planner_config` (and a record as `config`); `from_run_header`
+and `from_record` read a spec back from those files in every format written (flat planner configs
+before run-header format 4 and record format 3).
 """
 
 from __future__ import annotations
@@ -44,14 +45,14 @@ class TrialSpec:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        """{"method", "budget_s", "seed", "planner_config": the flat PlannerConfig view}."""
+        """{"method", "budget_s", "seed", "planner_config": the nested PlannerConfig form}."""
         return {"method": self.method, "budget_s": self.budget_s, "seed": self.seed,
-                "planner_config": self.config.to_flat_dict()}
+                "planner_config": self.config.to_dict()}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrialSpec:
         try:
-            return cls(str(d["method"]), d["budget_s"], d["seed"], PlannerConfig.from_flat_dict(d["planner_config"]))
+            return cls(str(d["method"]), d["budget_s"], d["seed"], PlannerConfig.from_dict(d["planner_config"]))
         except (KeyError, TypeError) as e:
             raise RopePlanningError(f"trial spec without a usable {e}") from None
 
@@ -63,13 +64,16 @@ class TrialSpec:
         if not isinstance(planner, dict) or "budget_s" not in header:
             raise RopePlanningError(f"run header of trial function {header.get('trial_function')!r} holds no "
                                     "budget and planner config")
-        return cls(method, header["budget_s"], seed, PlannerConfig.from_flat_dict(planner))
+        flat = isinstance(header.get("format"), int) and header["format"] < 4  # run_header.RUN_FORMAT 4: nested
+        return cls(method, header["budget_s"], seed,
+                   PlannerConfig.from_flat_dict(planner) if flat else PlannerConfig.from_dict(planner))
 
     @classmethod
     def from_record(cls, record: dict[str, Any]) -> TrialSpec:
         """The spec a trial record (`TrialRecord.to_dict()`) was run with."""
         try:
-            return cls(str(record["method"]), record["budget_s"], record["seed"],
-                       PlannerConfig.from_flat_dict(record["config"]))
+            flat = record.get("record_format", 1) < 3  # trial_record.RECORD_FORMAT 3: nested
+            read = PlannerConfig.from_flat_dict if flat else PlannerConfig.from_dict
+            return cls(str(record["method"]), record["budget_s"], record["seed"], read(record["config"]))
         except (KeyError, TypeError) as e:
             raise RopePlanningError(f"trial record without a usable {e}") from None
