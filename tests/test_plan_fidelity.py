@@ -124,8 +124,8 @@ def test_record_formats_read_back():
     assert old.record_format == 1 and old.obstacle_contacts is None and old.goal_tolerance is None
     assert old.attempts[0].state_after is None
     new = TrialRecord.from_dict(json.loads(json.dumps(GATED_A)))
-    assert new.record_format == RECORD_FORMAT == 2 and new.obstacle_contacts == GATED_A["obstacle_contacts"]
+    assert new.record_format == 2 == RECORD_FORMAT - 1 and new.obstacle_contacts == GATED_A["obstacle_contacts"]
     assert json.loads(json.dumps(new.to_dict()))["overstretch_steps"] == 2
-    with pytest.raises(RopePlanningError, match="format 3"):
-        TrialRecord.from_dict({**GATED_A, "record_format": 3})
+    with pytest.raises(RopePlanningError, match="format 4"):
+        TrialRecord.from_dict({**GATED_A, "record_format": 4})
     assert math.isinf(TrialRecord.from_dict(UNGATED_B).final_distance)

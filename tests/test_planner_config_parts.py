@@ -120,3 +120,12 @@ def test_a_run_header_written_before_resumes_with_the_same_command(tmp_path):
     assert (tmp_path / RUN_MANIFEST).read_text() == RUN.read_text()  # merge_header only reads
     with pytest.raises(RopePlanningError, match=r"planner_config.mppi.temperature is 0.05 there, 0.1 now"):
         merge_header(tmp_path, _asked(header, config.replace(mppi_lambda=0.1).to_dict()), ("trials.jsonl",))
+
+
+def test_the_nested_example_of_docs_planning_md_loads(tmp_path):
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "planning.md").read_text()
+    section = doc.split("## Planner settings on the command line", 1)[1]
+    example = section.split("```yaml\n", 1)[1].split("```", 1)[0]
+    (tmp_path / "planner.yaml").write_text(example)
+    assert load_planner_config(tmp_path / "planner.yaml") == PlannerConfig()  # the example shows the defaults
+    assert all(f"| `{flat}` | `{path}` |" in section for flat, path in RENAMED.items())  # the alias table

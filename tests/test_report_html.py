@@ -70,7 +70,7 @@ def test_html_csv_and_ompl_log(run_dir, tmp_path, capsys):
         rec = records[(r["scene"], r["method"])]
         assert float(r["final_distance_m"]) == rec["final_distance"] and (r["success"] == "True") == rec["success"]
         assert int(r["executed_actions"]) == len(rec["executed_actions"])
-        assert int(r["contact_actions"]) == sum(rec["obstacle_contacts"]) and r["record_format"] == "2"
+        assert int(r["contact_actions"]) == sum(rec["obstacle_contacts"]) and r["record_format"] == "3"
     ompl_stats = pytest.importorskip("ompl._benchmark_statistics")
     db = tmp_path / "b.db"
     ompl_stats.readBenchmarkLog(str(db), [str(log)], False)

@@ -39,7 +39,7 @@ def test_trial_records_states_after_attempts_and_contacts_per_action():
     record = run_trial(task, scene, TrialSpec("no-classifier", seed=3, config=COUNTED), kinematic_models(task),
                        trace=trace)
     d = record.to_dict()
-    assert d["record_format"] == 2 and d["goal_tolerance"] == task.goal_tolerance
+    assert d["record_format"] == 3 and d["goal_tolerance"] == task.goal_tolerance
     assert np.allclose(d["goal"], scene.goal)
     # the state after each attempt is the true state at that point of the executed sequence
     ends = np.cumsum([a.executed for a in record.attempts])

@@ -10,7 +10,7 @@ from rope_planning.benchmark.suites import load_suite
 from rope_planning.benchmark.trial_functions import TrialFunctionBase
 from rope_planning.errors import RopePlanningError
 from rope_planning.parallel import BackendConfig
-from rope_planning.planning import PlannerConfig, TrialSpec
+from rope_planning.planning import PlannerConfig, TrialRecord, TrialSpec
 
 REPO = Path(__file__).resolve().parents[1]
 QUICK = REPO / "data/suites/dragging_quick"
@@ -44,6 +44,8 @@ def test_spec_from_an_existing_run_header_is_the_one_its_records_ran():
         spec = TrialSpec.from_run_header(header, entry["method"], entry["seed"])
         assert spec == TrialSpec.from_record(entry["record"])
         assert spec.budget_s == entry["budget_s"] and spec.budget_clock == header["budget_clock"]
+        record = TrialRecord.from_dict(entry["record"])  # format 2: its flat config reads back nested
+        assert entry["record"]["record_format"] == 2 and record.config == spec.config.to_dict()
 
 
 def test_flat_configs_of_older_headers_and_records_read_as_the_nested_ones():
