@@ -67,6 +67,8 @@ def test_the_flat_names_are_one_table_derived_from_the_fields():
     assert FLAT_NAMES["mppi_lambda"] == "mppi.temperature" and FLAT_NAMES["goal_bias"] == "search.goal_bias"
     assert nest_flat({"mppi_lambda": 0.1, "goal_bias": 0.2, "nope": 1}) == \
         {"search": {"goal_bias": 0.2}, "mppi": {"temperature": 0.1}, "nope": 1}
+    with pytest.raises(RopePlanningError, match=r"^unknown planner setting\(s\): search \(in a flat config "):
+        PlannerConfig.from_flat_dict({"search": {}})  # the old-format reader takes flat names only
     assert CLOCK_KINDS == ("robot", "wall", "extensions") and make_clock("extensions").kind == "extensions"
 
 

@@ -23,7 +23,7 @@ from rope_planning.planning.config_parts import (GateConfig, MppiConfig, Recover
 from rope_planning.previews import name_list, preview
 from rope_planning.safe_yaml import load_yaml_file, load_yaml_text
 from rope_planning.tasks import task_class, task_names
-from rope_planning.typed_config import Wording, from_dict, leaf_paths, section_types, to_dict
+from rope_planning.typed_config import ConfigError, Wording, from_dict, leaf_paths, section_types, to_dict
 
 WORDING = Wording(top="planner config", unknown="unknown planner setting(s): {paths} (known in {section}: {known})",
                   not_mapping="planner setting {path} must be a mapping of settings, got {value}",
@@ -76,6 +76,9 @@ class PlannerConfig:
     @classmethod
     def from_flat_dict(cls, d: dict[str, Any]) -> PlannerConfig:
         """The flat mapping of records before format 3 and run headers before format 4."""
+        unknown = sorted(map(str, set(d) - set(FLAT_NAMES))) if isinstance(d, dict) else []
+        if unknown:
+            raise ConfigError(f"unknown planner setting(s): {name_list(unknown)} (in a flat config of an older file)")
         return cls.from_dict(nest_flat(d))
 
 
