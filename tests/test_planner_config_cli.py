@@ -10,7 +10,8 @@ from rope_planning.benchmark import trial_functions
 from rope_planning.benchmark.suites import make_suite
 from rope_planning.cli import plan_cmd
 from rope_planning.cli.main import main
-from rope_planning.planning import PlannerConfig, load_planner_config
+from rope_planning.planning import PlannerConfig, TrialSpec, load_planner_config
+from rope_planning.planning.config import FLAT_NAMES
 from rope_planning.planning.kinematic_models import kinematic_models
 from rope_planning.scenes import generate_scene
 from rope_planning.tasks import make_task
@@ -146,3 +147,37 @@ def test_config_options_are_for_the_planner_trial_only(suite, tmp_path, capsys):
     message = _error(capsys, ["benchmark", "--suite", str(suite), "--methods", "a", "--trial", "synthetic",
                               "--budget", "0.01", "--out", str(tmp_path / "s"), "--set", "goal_bias=0.1"])
     assert "apply to --trial planner only" in message
+
+
+def _flat(nested):
+    """The flat form older files stored (run header format 3, record format 2)."""
+    flat_name = {path: name for name, path in FLAT_NAMES.items()}
+    return {flat_name[f"{part}.{k}"]: v for part, settings in nested.items() for k, v in settings.items()}
+
+
+def test_a_folder_in_the_flat_form_resumes_and_reads_back(kinematic, suite, tmp_path, capsys):
+    """A run folder as the code before the nested config wrote it (format-3 header, format-2 records, the
+    planner config flat) resumes with the same command: new trials are appended in the nested form,
+    the old lines stay as they were, and every line reads back as the spec it ran."""
+    (tmp_path / "M").mkdir()
+    out = tmp_path / "run"
+    assert _bench(suite, out, "goal_bias=0.1") == 0
+    header = json.loads((out / "run.json").read_text())
+    header["format"] = 3
+    header["trial_config"]["planner_config"] = _flat(header["trial_config"]["planner_config"])
+    (out / "run.json").write_text(json.dumps(header, indent=1) + "\n")
+    lines = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()][:2]  # scene_000 only
+    for entry in lines:
+        entry["record"] |= {"record_format": 2, "config": _flat(entry["record"]["config"])}
+    old_text = "".join(json.dumps(e) + "\n" for e in lines)
+    (out / "trials.jsonl").write_text(old_text)
+    assert _bench(suite, out, "goal_bias=0.1") == 0  # the same command: resumes, runs scene_001's trials
+    text = (out / "trials.jsonl").read_text()
+    assert text.startswith(old_text) and len(text.splitlines()) == 4
+    merged = json.loads((out / "run.json").read_text())
+    assert merged["format"] == 4 and merged["trial_config"]["planner_config"]["search"]["goal_bias"] == 0.1
+    for entry in map(json.loads, text.splitlines()):
+        spec = TrialSpec.from_run_header(merged, entry["method"], entry["seed"])
+        assert spec == TrialSpec.from_record(entry["record"]) and spec.config.search.goal_bias == 0.1
+    assert [json.loads(t)["record"]["record_format"] for t in text.splitlines()] == [2, 2, 3, 3]
+    assert main(["report", str(out)]) == 0 and "search.goal_bias=0.1" in capsys.readouterr().out
