@@ -100,7 +100,7 @@ def markdown_summary(summary: dict) -> str:
                   f"{_f(r['escape_rate_random'], 2)} with a random valid action; AUROC of the predicted probability "
                   f"for target > 0: {_f(r['target_auroc'], 2)}.", ""]
     if summary.get("recovery_seeds_md"):
-        lines += ["Recovery at three training seeds (scripts/eval_recovery_seeds.py):", "",
+        lines += ["Recovery at three training seeds (scripts/experiments/eval_recovery_seeds.py):", "",
                   summary["recovery_seeds_md"].rstrip(), ""]
     return "\n".join(lines)
 
@@ -131,13 +131,14 @@ def classifier_statistics(c: dict) -> list[str]:
 def recovery_seeds(args: argparse.Namespace, runs: Path, out: Path, clut: str, clut_test: str,
                    seconds: dict[str, float]) -> dict:
     """The recovery network at training seeds 0-2 (seed 0 is the shipped run) against a random valid
-    action on the same held-out stuck states (scripts/eval_recovery_seeds.py); returns its JSON."""
+    action on the same held-out stuck states (scripts/experiments/eval_recovery_seeds.py); returns its JSON."""
     seed0 = out / "seed0"
     if not (seed0 / "model.safetensors").exists():
         seed0.mkdir(parents=True, exist_ok=True)
         for f in RUN_FILES:
             shutil.copy2(runs / "recovery" / f, seed0 / f)
-    cmd = [sys.executable, str(REPO / "scripts" / "eval_recovery_seeds.py"), "--dynamics", str(runs / "dynamics"),
+    seeds_script = REPO / "scripts" / "experiments" / "eval_recovery_seeds.py"
+    cmd = [sys.executable, str(seeds_script), "--dynamics", str(runs / "dynamics"),
            "--classifier", str(runs / "classifier"), "--train-data", clut, "--heldout", clut_test, "--out", str(out),
            "--states", str(args.recovery_states), "--max-minutes", str(args.minutes)]
     print("$ " + " ".join(cmd[1:]), flush=True)

@@ -1,9 +1,9 @@
 """Physics quality of the rope simulation: NaN, stretch, penetration and speed over random actions.
 
-    python scripts/physics_check.py --actions 1000                # the shipped settings, both tasks
-    python scripts/physics_check.py --sweep --actions 300         # timestep / solref sweep
-    python scripts/physics_check.py --actions 2000 --seed 0 1 2 3 4   # several seeds, then the worst
-    python scripts/physics_check.py --probes                      # rope probes, old flexcomp vs shipped
+    rope-planning check physics --actions 1000                # the shipped settings, both tasks
+    rope-planning check physics --sweep --actions 300         # timestep / solref sweep
+    rope-planning check physics --actions 2000 --seed 0 1 2 3 4   # several seeds, then the worst
+    rope-planning check physics --probes                      # rope probes, old flexcomp vs shipped
 
 `--probes` (rope_planning.scenes.physics_probes): capstan, caught-on-a-hook stretch, tunnelling,
 cantilever sag and speed, one JSON line per (task, rope): the old flexcomp, then the task's settings.

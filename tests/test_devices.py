@@ -1,5 +1,5 @@
 """`--device`: cpu works end to end; cuda on a machine without CUDA is one error line (exit 1) before
-any work; device names are checked. No GPU is needed (the CUDA run itself is scripts/bench_planner.py's)."""
+any work; device names are checked. No GPU is needed (the CUDA run itself is scripts/bench/bench_planner.py's)."""
 
 import numpy as np
 import pytest

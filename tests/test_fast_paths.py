@@ -2,7 +2,7 @@
 the torch path's predictions to 1e-5 (the classifier's, in float64 on both paths, to 1e-8) and the
 same accept/reject decisions (tiny random networks and the shipped models, both tasks), the memcpy
 state transfer round-trips exactly, and the gripper validity shortcuts give the full path check's
-answers. No timing here (scripts/bench_planner.py)."""
+answers. No timing here (scripts/bench/bench_planner.py)."""
 
 import numpy as np
 import pytest

@@ -209,7 +209,7 @@ def _terminate(proc: subprocess.Popen) -> tuple[int, list[int], str]:
     """SIGTERM `proc` (not its group: the command must stop its workers itself); return its exit code,
     the pids of its children still alive 3 s later (multiprocessing's resource tracker takes a moment to
     clean up after the workers), and its stderr. Fails if it has not stopped within HANG_S: the 5 s
-    target itself is measured by scripts/bench_stop_latency.py (docs/reliability.md), since a latency
+    target itself is measured by scripts/bench/bench_stop_latency.py (docs/reliability.md), since a latency
     bound in a test fails on a loaded machine."""
     psutil = pytest.importorskip("psutil")
     children = psutil.Process(proc.pid).children(recursive=True)

@@ -1,6 +1,6 @@
 """Rope physics probes (fast versions) and the rope state interface of both rope models.
 
-Thresholds are 2-3x looser than measured (docs/physics.md, `scripts/physics_check.py --probes`).
+Thresholds are 2-3x looser than measured (docs/physics.md, `rope-planning check physics --probes`).
 """
 
 from __future__ import annotations

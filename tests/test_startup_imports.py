@@ -1,5 +1,5 @@
 """Fast start: the CLI's help and the light commands import no torch, OMPL or Ray (not timed: the
-figures are in docs/performance.md, from scripts/bench_startup.py)."""
+figures are in docs/performance.md, from scripts/bench/bench_startup.py)."""
 
 import json
 import subprocess

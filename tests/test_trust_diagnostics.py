@@ -1,21 +1,17 @@
-"""scripts/trust_diagnostics.py and scripts/velocity_oracle.py: the measuring parts find what they should."""
+"""The stacking of rope_planning/learning/stacked_auroc.py (used by scripts/experiments/trust_diagnostics.py
+and hidden_state_check.py) and scripts/experiments/velocity_oracle.py: the measuring parts find what they should."""
 
-import importlib.util
+import sys
 from pathlib import Path
 
 import numpy as np
 
+from rope_planning.learning import stacked_auroc as diag
 from rope_planning.learning.reliability_labels import LabeledTransitions
 
-
-def _script(name: str):
-    spec = importlib.util.spec_from_file_location(name, Path(__file__).parents[1] / "scripts" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-diag = _script("trust_diagnostics")
+# The experiments import each other as plain modules from their folder (scripts/experiments/experiment_cli.py).
+sys.path.insert(0, str(Path(__file__).parents[1] / "scripts" / "experiments"))
+import velocity_oracle as oracle  # noqa: E402
 
 
 def _windows(n_traj: int, rng: np.random.Generator) -> tuple[LabeledTransitions, np.ndarray]:
@@ -44,7 +40,6 @@ def test_point_velocities_match_the_motion_of_the_observed_points():
     from rope_planning.sim.rope_env import RopeEnv
     from rope_planning.tasks import make_task
 
-    oracle = _script("velocity_oracle")
     task = make_task("dual")
     env = RopeEnv(task, generate_scene(task, "free", seed=3))
     env.reset()
@@ -58,7 +53,6 @@ def test_point_velocities_match_the_motion_of_the_observed_points():
 
 
 def test_the_oracle_mlp_learns_a_label_carried_by_an_extra_input():
-    oracle = _script("velocity_oracle")
     rng = np.random.default_rng(0)
     x = rng.standard_normal((3000, 4))
     y = x[:, 3] + 0.3 * rng.standard_normal(3000) > 0

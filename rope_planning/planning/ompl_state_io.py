@@ -4,7 +4,7 @@ The nanobind bindings expose no buffer view of a state, but `RealVectorStateSpac
 state)` / `deserialize(state, buffer)` copy the state's S doubles to / from a `void *`, which nanobind
 takes as a capsule named "nb_handle". A capsule pointing at a preallocated float64 numpy array makes
 a read or write cost ~0.1 us instead of ~5 us (S = 33) / ~13 us (S = 81) for `s[i]` per element
-(scripts/bench_planner.py --profile). When the bindings refuse (another ompl build), the per-element
+(scripts/bench/bench_planner.py --profile). When the bindings refuse (another ompl build), the per-element
 copy is used.
 """
 

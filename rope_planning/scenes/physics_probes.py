@@ -3,7 +3,7 @@
 Each probe builds its own small MJCF around the rope of a task (`RopeConfig` + `SimConfig`, either
 rope model), runs it and returns its figures as a dict. Gravity is off except in the bending probe,
 so tensions come from known applied forces. Forces in N, lengths in m. (In scenes/, not sim/: the speed
-probe samples scenes.) `scripts/physics_check.py --probes` runs them; docs/physics.md records the figures.
+probe samples scenes.) `rope-planning check physics --probes` runs them; docs/physics.md records the figures.
 """
 
 from __future__ import annotations

@@ -51,7 +51,7 @@ class SimConfig:
     edge_solimp: tuple[float, float, float] = (0.99, 0.999, 0.001)
     max_stretch: float = 0.15  # relative edge stretch that marks a step unstable
     max_speed: float = 5.0  # m/s at any rope point that marks a step unstable
-    # Rope model, chosen by the probes of `scripts/physics_check.py --probes` (docs/physics.md):
+    # Rope model, chosen by the probes of `rope-planning check physics --probes` (docs/physics.md):
     # "chain" of capsules on ball joints (inextensible), or the old 1-D "flexcomp" (soft edges).
     rope_model: str = "chain"
     links_per_segment: int = 1  # chain: simulated links per segment between observed points

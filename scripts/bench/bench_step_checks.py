@@ -1,6 +1,6 @@
 """Cost of RopeEnv's per-physics-step health checks (rope_planning/sim/substep_health.py).
 
-    python scripts/bench_step_checks.py [--actions 100] [--rounds 12]
+    python scripts/bench/bench_step_checks.py [--actions 100] [--rounds 12]
 
 Per task: the same valid random actions (drawn along the trajectory they are executed on) replayed
 from the scene's start with `SubstepMonitor.update` on and off, interleaved rounds, best CPU time

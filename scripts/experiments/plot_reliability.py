@@ -2,7 +2,7 @@
 output: observed frequency of "reliable" per bin of predicted p, before and after the Platt
 calibration, with the bin counts below.
 
-    python scripts/plot_reliability.py runs/models/dragging/eval/classifier.json \
+    python scripts/experiments/plot_reliability.py runs/models/dragging/eval/classifier.json \
         --out docs/images/reliability_dragging.png
 """
 

@@ -10,31 +10,27 @@ speed at the start of the step (which no model input shows) is stacked with the 
 (5-fold CV grouped by trajectory) to measure what a classifier that saw it could gain on first steps,
 and, on all windows, what the speed at the window's true start (the planner's tree root) adds:
 
-    python scripts/hidden_state_check.py data/models/dual/classifier --dynamics data/models/dual/dynamics \\
+    python scripts/experiments/hidden_state_check.py data/models/dual/classifier --dynamics data/models/dual/dynamics \\
         --data runs/models2/dual/heldout_cluttered --json F
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import sys
-from pathlib import Path
 
 import numpy as np
 import torch
 
+from experiment_cli import parser, run_and_print  # this folder is on sys.path (experiment_cli.py says why)
 from rope_planning.data import load_dataset
 from rope_planning.errors import RopePlanningError
 from rope_planning.learning.classifier_evaluation import classifier_probabilities
 from rope_planning.learning.metrics import auroc
 from rope_planning.learning.reliability_labels import label_transitions, rope_error
+from rope_planning.learning.stacked_auroc import logit, stacked
 from rope_planning.models import load_classifier, load_dynamics
 from rope_planning.sim.rope_env import RopeEnv
-
-_SPEC = importlib.util.spec_from_file_location("trust_diagnostics", Path(__file__).with_name("trust_diagnostics.py"))
-_diag = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(_diag)
 
 
 def replay(data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -68,9 +64,9 @@ def root_speed_windows(dyn, clf, data, speed: np.ndarray, matched: np.ndarray, a
     at = lt.window_start + lt.step
     root, own = speed[lt.trajectory, lt.window_start], speed[lt.trajectory, at]
     probs, _ = classifier_probabilities(clf, lt)
-    x = np.column_stack([_diag.logit(probs), lt.step == 1, lt.step == 2, np.log10(root + 1e-6),
+    x = np.column_stack([logit(probs), lt.step == 1, lt.step == 2, np.log10(root + 1e-6),
                          np.log10(own + 1e-6)])
-    out = _diag.stacked(lt, x, {"logit": [0], "logit + window step": [0, 1, 2],
+    out = stacked(lt, x, {"logit": [0], "logit + window step": [0, 1, 2],
                                 "logit + window step + root speed": [0, 1, 2, 3],
                                 "logit + window step + true speed at the transition's start (oracle)": [0, 1, 2, 4]},
                         args.bootstrap)
@@ -92,7 +88,7 @@ def figures(args: argparse.Namespace) -> dict:
     g, v = gap[lt.trajectory, lt.window_start], speed[lt.trajectory, lt.window_start]
     probs, _ = classifier_probabilities(clf, lt)
     y = lt.label
-    first = _diag.stacked(lt, np.column_stack([_diag.logit(probs), np.log10(v + 1e-6)]),
+    first = stacked(lt, np.column_stack([logit(probs), np.log10(v + 1e-6)]),
                           {"logit": [0], "logit + start speed": [0, 1]}, args.bootstrap)
     return {"task": dyn.task.name, "transitions": int(len(y)), "trajectories": len(data),
             "label_threshold_m": clf.threshold, "replay_match_m": args.match,
@@ -111,13 +107,13 @@ def figures(args: argparse.Namespace) -> dict:
 
 
 def main() -> int:
-    p = _diag.parser(__doc__)
+    p = parser(__doc__)
     p.add_argument("--trajectories", type=int, help="only the first N")
     p.add_argument("--match", type=float, default=1e-3, help="m; steps whose replayed start deviates more "
                                                               "from the record are left out")
     args = p.parse_args()
     torch.set_num_threads(1)
-    return _diag.run_and_print("hidden_state_check", lambda: figures(args), args.json)
+    return run_and_print("hidden_state_check", lambda: figures(args), args.json)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ Every classifier is scored on the windows labelled once with one dynamics model,
 each, of the ensemble disagreement, and each classifier minus the first (the reference) get 95 %
 intervals from the same trajectory-bootstrap resamples, so the differences are paired:
 
-    python scripts/compare_classifiers.py data/models/dual/classifier /tmp/clf3000 \
+    python scripts/experiments/compare_classifiers.py data/models/dual/classifier /tmp/clf3000 \
         --dynamics runs/models2/dual/runs/dynamics --data runs/models/dual/heldout_cluttered \
         --label-horizon 3 --start-threshold 0.04
 

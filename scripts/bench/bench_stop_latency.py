@@ -1,6 +1,6 @@
 """How fast does each command stop on SIGTERM? (target: within 5 s, workers included)
 
-    python scripts/bench_stop_latency.py [--repeats 3]
+    python scripts/bench/bench_stop_latency.py [--repeats 3]
 
 Starts each command in a subprocess, waits until it is doing real work (a first chunk, trial, epoch
 or planning line), sends SIGTERM to the command's own process (not its group: it must stop its
@@ -30,7 +30,7 @@ from rope_planning.data import CollectConfig, collect_dataset
 from rope_planning.scenes import generate_scene
 from rope_planning.tasks import make_task
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _start(argv: list[str]) -> subprocess.Popen:

@@ -14,7 +14,7 @@ classifier` labels them) it measures:
    inputs sit at their 0.2 m cap), so the comparison is not confounded by obstacle inputs the
    free-trained classifier never saw.
 
-    python scripts/trust_diagnostics.py data/models/dual/classifier \\
+    python scripts/experiments/trust_diagnostics.py data/models/dual/classifier \\
         --dynamics data/models/dual/dynamics --data runs/models2/dual/heldout_cluttered \\
         --free-unseen runs/models/dual/free4000 --skip 1000 --json F
 
@@ -24,15 +24,13 @@ AUROCs get trajectory-bootstrap 95 % intervals; differences are paired on the sa
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from rope_planning.atomic_files import atomic_write_text
+from experiment_cli import parser, run_and_print  # this folder is on sys.path (experiment_cli.py says why)
 from rope_planning.data import load_dataset
 from rope_planning.errors import RopePlanningError
 from rope_planning.learning.bootstrap import TrajectoryBootstrap, interval
@@ -41,63 +39,8 @@ from rope_planning.learning.classifier_evaluation import (CLEARANCE_BINS_M, clas
 from rope_planning.learning.classifier_training import train_classifier
 from rope_planning.learning.metrics import auroc
 from rope_planning.learning.reliability_labels import LabeledTransitions, label_transitions
+from rope_planning.learning.stacked_auroc import stacked_window_step
 from rope_planning.models import load_classifier, load_dynamics
-
-FOLDS = 5
-
-
-def _fit_predict(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, seed: int = 0) -> np.ndarray:
-    """Logits [M] of a 1 x 16 MLP fit on standardised [N, F] inputs (full-batch Adam, BCE)."""
-    mu, sd = x_train.mean(0), x_train.std(0) + 1e-9
-    a = torch.tensor((x_train - mu) / sd, dtype=torch.float32)
-    b = torch.tensor((x_test - mu) / sd, dtype=torch.float32)
-    t = torch.tensor(y_train, dtype=torch.float32)
-    torch.manual_seed(seed)
-    net = torch.nn.Sequential(torch.nn.Linear(a.shape[1], 16), torch.nn.ReLU(), torch.nn.Linear(16, 1))
-    opt = torch.optim.Adam(net.parameters(), 1e-2)
-    for _ in range(300):
-        opt.zero_grad()
-        torch.nn.functional.binary_cross_entropy_with_logits(net(a)[:, 0], t).backward()
-        opt.step()
-    with torch.no_grad():
-        return net(b)[:, 0].numpy()
-
-
-def logit(probs: np.ndarray) -> np.ndarray:
-    return np.log(np.clip(probs, 1e-6, 1.0) / np.clip(1.0 - probs, 1e-6, 1.0))
-
-
-def cv_scores(x: np.ndarray, label: np.ndarray, trajectory: np.ndarray) -> np.ndarray:
-    """Out-of-fold scores [N] of `_fit_predict` on inputs [N, F], folds grouped by trajectory."""
-    folds = trajectory % FOLDS
-    score = np.zeros(len(label))
-    for f in range(FOLDS):
-        train, test = folds != f, folds == f
-        score[test] = _fit_predict(x[train], label[train], x[test])
-    return score
-
-
-def stacked(lt: LabeledTransitions, x: np.ndarray, variants: dict[str, list[int]], resamples: int) -> dict:
-    """Cross-validated AUROC (all and chained transitions) of each column subset of `x` [N, F];
-    the first variant is the reference of the paired differences."""
-    boot = TrajectoryBootstrap(lt.label, lt.trajectory, resamples)
-    chained = lt.step > 0
-    out, ref = {}, None
-    for name, cols in variants.items():
-        score = cv_scores(x[:, cols], lt.label, lt.trajectory)
-        samples, point = boot.auroc(score), auroc(lt.label, score)
-        ref = ref or (samples, point)
-        out[name] = {"auroc": point, "auroc_ci": interval(samples),
-                     "chained_auroc": auroc(lt.label[chained], score[chained]) if chained.any() else None,
-                     "minus_first": boot.paired(samples, ref[0], point - ref[1])}
-    return out
-
-
-def stacked_window_step(lt: LabeledTransitions, probs: np.ndarray, resamples: int) -> dict:
-    """Cross-validated AUROC of the logit alone, + window step, + window step and disagreement."""
-    x = np.column_stack([logit(probs), lt.step == 1, lt.step == 2, np.log10(lt.disagreement + 1e-12)])
-    return stacked(lt, x, {"logit": [0], "logit + window step": [0, 1, 2],
-                           "logit + window step + disagreement": [0, 1, 2, 3]}, resamples)
 
 
 def paired_auroc(label: np.ndarray, trajectory: np.ndarray, ref: np.ndarray, other: np.ndarray,
@@ -134,19 +77,6 @@ def free_trained(shipped, dynamics, free_dir: Path, skip: int, lt: LabeledTransi
     return out
 
 
-def run_and_print(name: str, compute: Callable[[], dict], out: Path | None) -> int:
-    """Print `compute()`'s figures as JSON (and write them to `out`); a one-line error and 2 on bad input."""
-    try:
-        fig = compute()
-    except (RopePlanningError, FileNotFoundError, ValueError) as e:
-        print(f"{name}: {e}", file=sys.stderr)
-        return 2
-    print(json.dumps(fig, indent=1))
-    if out:
-        atomic_write_text(out, json.dumps(fig, indent=1) + "\n")
-    return 0
-
-
 def figures(args: argparse.Namespace) -> dict:
     dyn = load_dynamics(args.dynamics)
     clf = load_classifier(args.classifier, dyn.task, dyn)
@@ -159,19 +89,6 @@ def figures(args: argparse.Namespace) -> dict:
         fig["free_trained"] = free_trained(clf, dyn, args.free_unseen, args.skip, lt, probs, args.bootstrap,
                                             args.free_heldout)
     return fig
-
-
-def parser(doc: str) -> argparse.ArgumentParser:
-    """The arguments every diagnostic script takes: classifier, --dynamics, --data, --label-horizon,
-    --bootstrap, --json."""
-    p = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("classifier", type=Path, help="classifier run (its label threshold and input features)")
-    p.add_argument("--dynamics", required=True, type=Path, help="the dynamics run that labels the windows")
-    p.add_argument("--data", required=True, type=Path, help="held-out cluttered dataset")
-    p.add_argument("--label-horizon", type=int, default=3)
-    p.add_argument("--bootstrap", type=int, default=1000, help="trajectory-bootstrap resamples")
-    p.add_argument("--json", type=Path, help="also write the figures here")
-    return p
 
 
 def main() -> int:

@@ -14,7 +14,7 @@ MLPs of the same recipe on the classifier's own input features:
 
 Each is scored on the held-out windows with trajectory-bootstrap CIs, paired against the control:
 
-    python scripts/velocity_oracle.py data/models/dual/classifier --dynamics data/models/dual/dynamics \\
+    python scripts/experiments/velocity_oracle.py data/models/dual/classifier --dynamics data/models/dual/dynamics \\
         --train-data runs/models/dual/cluttered1500 --data runs/models2/dual/heldout_cluttered --json F
 """
 
@@ -22,13 +22,13 @@ from __future__ import annotations
 
 import argparse
 import functools
-import importlib.util
 import multiprocessing
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from experiment_cli import parser, run_and_print  # this folder is on sys.path (experiment_cli.py says why)
 from rope_planning.data import load_dataset
 from rope_planning.learning.bootstrap import TrajectoryBootstrap, interval
 from rope_planning.learning.classifier_evaluation import classifier_probabilities
@@ -37,10 +37,6 @@ from rope_planning.learning.metrics import auroc
 from rope_planning.learning.reliability_labels import LabeledTransitions, label_transitions
 from rope_planning.models import load_classifier, load_dynamics
 from rope_planning.sim.rope_env import RopeEnv
-
-_SPEC = importlib.util.spec_from_file_location("trust_diagnostics", Path(__file__).with_name("trust_diagnostics.py"))
-_diag = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(_diag)
 
 
 def point_velocities(env: RopeEnv) -> np.ndarray:
@@ -164,14 +160,14 @@ def figures(args: argparse.Namespace) -> dict:
 
 
 def main() -> int:
-    p = _diag.parser(__doc__)
+    p = parser(__doc__)
     p.add_argument("--train-data", required=True, type=Path, help="cluttered training dataset")
     p.add_argument("--trajectories", type=int, help="only the first N of each set")
     p.add_argument("--match", type=float, default=1e-3, help="m; replayed steps deviating more are left out")
     p.add_argument("--workers", type=int, default=2)
     args = p.parse_args()
     torch.set_num_threads(1)
-    return _diag.run_and_print("velocity_oracle", lambda: figures(args), args.json)
+    return run_and_print("velocity_oracle", lambda: figures(args), args.json)
 
 
 if __name__ == "__main__":

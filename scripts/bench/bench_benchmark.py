@@ -1,6 +1,6 @@
 """The benchmark's own cost: scheduling and recording per trial, measured with trials that do nothing.
 
-    python scripts/bench_benchmark.py [--suite data/suites/dragging] [--methods 4] [--ray]
+    python scripts/bench/bench_benchmark.py [--suite data/suites/dragging] [--methods 4] [--ray]
 
 1. `noop` trials (return at once) over the whole suite x N methods, with 1 worker (in-process),
    2 local worker processes, and (--ray) a new private local Ray instance: wall time per trial is the

@@ -1,7 +1,7 @@
 """Train the recovery network at several training seeds and compare its escape rate with a random
 valid action (and the model-based chooser) on the same held-out stuck states.
 
-    python scripts/eval_recovery_seeds.py --dynamics runs/models/dual/runs/dynamics \\
+    python scripts/experiments/eval_recovery_seeds.py --dynamics runs/models/dual/runs/dynamics \\
         --classifier runs/models/dual/runs/classifier --train-data runs/models/dual/cluttered \\
         --heldout runs/models/dual/heldout_cluttered --out /tmp/rec/dual --states 200
 

@@ -1,9 +1,9 @@
 """Planner speed: the cost of one gated RRT extension against the bare model forward, and whether
 evaluating k candidate controls per extension in one batched call plans faster.
 
-    python scripts/bench_planner.py --task dragging --scenes 0 --profile     # about 1 minute on 2 cores
-    python scripts/bench_planner.py --task dual --models data/models/dual
-    python scripts/bench_planner.py --task dragging --batched      # batched_rrt vs OMPL RRT vs MPPI: bench_batched.py
+    python scripts/bench/bench_planner.py --task dragging --scenes 0 --profile     # about 1 minute on 2 cores
+    python scripts/bench/bench_planner.py --task dual --models data/models/dual
+    python scripts/bench/bench_planner.py --task dragging --batched  # batched_rrt vs OMPL RRT vs MPPI: bench_batched.py
 
 Measured (median of `--repeats` rounds, interleaved so machine noise hits every variant alike):
   model forward    the bare torch dynamics.predict (the reference for the targets), and dynamics + classifier
@@ -245,7 +245,7 @@ def main() -> int:
     p.add_argument("--scenes", type=int, default=16, help="scenes for the k-candidates time-to-plan test (0: skip)")
     p.add_argument("--limit", type=float, default=6.0, help="planning time limit per scene (s)")
     p.add_argument("--ks", type=int, nargs="+", default=[1, 4], help="k values of the time-to-plan test")
-    p.add_argument("--batched", action="store_true", help="only the batched_rrt figures (scripts/bench_batched.py)")
+    p.add_argument("--batched", action="store_true", help="only the batched_rrt figures (bench_batched.py)")
     p.add_argument("--batches", type=int, nargs="+", default=[64], help="batched_rrt batch sizes")
     p.add_argument("--fractions", type=float, nargs="+", default=[0.25], help="batched_rrt batch_tree_fraction values")
     p.add_argument("--plan-seeds", type=int, nargs="+", default=[0], help="--batched: trial seeds per scene")

@@ -1,6 +1,6 @@
 """How fast each `rope-planning` command starts: wall-clock seconds of whole subprocesses.
 
-    python scripts/bench_startup.py [--runs 5] [--tree DIR] [--json OUT]
+    python scripts/bench/bench_startup.py [--runs 5] [--tree DIR] [--json OUT]
 
 Each case runs `python -m rope_planning.cli.main ...` in a fresh process `--runs` times and reports
 the median (and min, max). `--help` cases measure the start alone (every command's parser is built,

@@ -1,11 +1,11 @@
 """The two rope models side by side in the dual-arm task: speed and stretch of a gripper sweep.
 
-    python scripts/compare_rope_models.py
+    python scripts/experiments/compare_rope_models.py
 
 Both ropes: the dual-arm task's (0.8 m, 25 points, 0.2 kg), hanging from two mocap grippers that
 sweep back and forth for 5 s; the old flexcomp with its old settings, the chain with the shipped
 ones. Prints physics steps/s (CPU time of this process) and the max edge stretch (every 25 steps).
-The physics probes that chose the chain: `scripts/physics_check.py --probes`, docs/physics.md.
+The physics probes that chose the chain: `rope-planning check physics --probes`, docs/physics.md.
 """
 
 from __future__ import annotations

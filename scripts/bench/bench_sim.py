@@ -1,6 +1,6 @@
 """Simulator and collection throughput.
 
-    python scripts/bench_sim.py [--actions 200] [--trajectories 40] [--steps 10]
+    python scripts/bench/bench_sim.py [--actions 200] [--trajectories 40] [--steps 10]
 
 Prints, per task: actions/s through `RopeEnv.step()` and through a bare `mujoco.mj_step` loop on the
 same model replaying the same gripper motion (mocap update + mj_step only; ratio target >= 0.9), and
