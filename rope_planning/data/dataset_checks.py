@@ -76,7 +76,21 @@ def point_bounds(task: Task) -> np.ndarray:
 def chunk_problems(path: Path, arrays: dict[str, np.ndarray], entry: dict[str, Any], task: Task,
                    generator: dict[str, Any]) -> list[str]:
     """Problems of one chunk's arrays against its manifest entry and the task (empty: fine)."""
-    c, steps = entry["count"], generator["steps"]
+    errors = _layout_problems(path, arrays, entry["count"], task, generator["steps"])
+    if errors:
+        return errors
+    errors = _bound_problems(path, arrays, task) + _index_problems(path, arrays, entry, generator)
+    scene_errors, starts = _scene_starts(path, arrays["scenes"], task)
+    errors += scene_errors
+    if not errors:
+        problem = physics_problem(path, arrays["states"], arrays["actions"], arrays["index"],
+                                  np.asarray(starts, dtype=float).reshape(entry["count"], task.state_dim), task)
+        errors += [problem] if problem else []
+    return errors
+
+
+def _layout_problems(path: Path, arrays: dict[str, np.ndarray], c: int, task: Task, steps: int) -> list[str]:
+    """Dtypes, then shapes (`c` trajectories of `steps` steps), then finiteness: the first kind that fails."""
     dtypes = {"states": "float32", "actions": "float32"}
     for k, want in dtypes.items():
         if arrays[k].dtype != np.dtype(want):
@@ -92,13 +106,15 @@ def chunk_problems(path: Path, arrays: dict[str, np.ndarray], entry: dict[str, A
               f"task {task.name!r})" for k, shape in expect.items() if arrays[k].shape != shape]
     if errors:
         return errors
-    for k in ("states", "actions"):
-        if not np.isfinite(arrays[k]).all():
-            errors.append(f"{path}: non-finite values in {k}")
-    if errors:
-        return errors
+    return [f"{path}: non-finite values in {k}" for k in ("states", "actions") if not np.isfinite(arrays[k]).all()]
+
+
+def _bound_problems(path: Path, arrays: dict[str, np.ndarray], task: Task) -> list[str]:
+    """A state point beyond the workspace plus reach, an action beyond the task's action bounds."""
+    errors = []
     lo, hi = point_bounds(task)
-    pts = arrays["states"].reshape(c, steps + 1, -1, 3)
+    c, n_steps = arrays["actions"].shape[:2]
+    pts = arrays["states"].reshape(c, n_steps + 1, -1, 3)
     outside = (pts < lo) | (pts > hi)
     if outside.any():
         m, t, k, _ = np.argwhere(outside)[0]
@@ -112,6 +128,13 @@ def chunk_problems(path: Path, arrays: dict[str, np.ndarray], entry: dict[str, A
         errors.append(f"{path}: actions of trajectory {int(arrays['index'][m])} step {t} hold "
                       f"{float(arrays['actions'][m, t, j]):.4g} m, outside the task's action bounds "
                       f"[{float(a_lo[j] + ACTION_TOLERANCE):.4g}, {float(a_hi[j] - ACTION_TOLERANCE):.4g}] m")
+    return errors
+
+
+def _index_problems(path: Path, arrays: dict[str, np.ndarray], entry: dict[str, Any],
+                    generator: dict[str, Any]) -> list[str]:
+    """Trajectory indices against the manifest (range, repeats, first) and attempt counts against the generator."""
+    errors = []
     index = arrays["index"]
     total = generator["trajectories"]
     if ((index < 0) | (index >= total)).any():
@@ -125,30 +148,27 @@ def chunk_problems(path: Path, arrays: dict[str, np.ndarray], entry: dict[str, A
     if (attempts < 1).any() or (_int(max_attempts) and (attempts > max_attempts).any()):
         errors.append(f"{path}: attempts holds {int(attempts.min())}..{int(attempts.max())}, expected "
                       f"1..{max_attempts}")
+    return errors
+
+
+def _scene_starts(path: Path, scenes: np.ndarray, task: Task) -> tuple[list[str], list[list[float]]]:
+    """-> (the first problem of the scene JSON texts, if any; the start state of each scene read before it)."""
     starts = []
-    for i, text in enumerate(arrays["scenes"]):
+    for i, text in enumerate(scenes):
         try:
             scene = loads_unique(str(text))
         except DuplicateKey as e:
-            errors.append(f"{path}: scenes[{i}] gives the key {preview(e.key)} twice in one JSON object")
-            break
+            return [f"{path}: scenes[{i}] gives the key {preview(e.key)} twice in one JSON object"], starts
         except json.JSONDecodeError:
             scene = None
         if not isinstance(scene, dict) or not isinstance(scene.get("obstacles"), list):
-            errors.append(f"{path}: scenes[{i}] is not a scene JSON object with obstacles")
-            break
+            return [f"{path}: scenes[{i}] is not a scene JSON object with obstacles"], starts
         if scene.get("task") != task.name:
-            errors.append(f"{path}: scenes[{i}] is a {scene.get('task')!r:.30} scene, the dataset's task is "
-                          f"{task.name!r}")
-            break
+            return [f"{path}: scenes[{i}] is a {scene.get('task')!r:.30} scene, the dataset's task is "
+                    f"{task.name!r}"], starts
         start = scene.get("start")
         if (not isinstance(start, list) or len(start) != task.state_dim
                 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in start)):
-            errors.append(f"{path}: scenes[{i}] has no start state of {task.state_dim} numbers")
-            break
+            return [f"{path}: scenes[{i}] has no start state of {task.state_dim} numbers"], starts
         starts.append(start)
-    if not errors:
-        problem = physics_problem(path, arrays["states"], arrays["actions"], index,
-                                  np.asarray(starts, dtype=float).reshape(c, task.state_dim), task)
-        errors += [problem] if problem else []
-    return errors
+    return [], starts
