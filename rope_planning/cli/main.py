@@ -35,6 +35,7 @@ COMMAND_MODULES = (
     "rope_planning.cli.demo_cmd",
     "rope_planning.cli.benchmark_cmd",
     "rope_planning.cli.report_cmd",
+    "rope_planning.cli.check_cmd",
 )
 
 EXIT_USER_ERROR = 1
