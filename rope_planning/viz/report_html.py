@@ -108,21 +108,6 @@ def report_page(title: str, header: str, report: dict[str, Any], rows: list[dict
     """The page. `rows`: one `trial_export.trial_row` per trial; `replays[i]`: that trial's
     `replay_commands` (None: no replay, e.g. its scene file is missing); `notes[i]`: text shown with it;
     the plots: inline SVG (None: left out)."""
-    trial_head = ["scene", "method", "outcome", "stop", "final dist (m)", "time (s)", "attempts", "recoveries",
-                  "actions", "replay"]
-    trial_rows, attrs, info = [], [], []
-    for i, r in enumerate(rows):
-        ok = r["success"]
-        outcome = '<span class="rp-ok">success</span>' if ok else '<span class="rp-fail">failure</span>'
-        dist = r["final_distance_m"]
-        trial_rows.append([html.escape(str(r["scene"])), html.escape(str(r["method"])), outcome,
-                           html.escape(str(r["stop_reason"])), "inf" if dist is None else f"{float(dist):.3f}",
-                           f"{float(r['time_s'] or 0):.1f}", str(r["attempts"]), str(r["recoveries"]),
-                           str(r["executed_actions"]), "&#9654;" if replays[i] else html.escape(notes[i] or "—")])
-        attrs.append(f'class="rp-trial" data-i="{i}" onclick="show({i})"' if replays[i] else "")
-        info.append({"scene": str(r["scene"]), "method": str(r["method"]), "success": bool(ok),
-                     "text": f"{r['stop_reason']}, final distance " + ("inf" if dist is None else f"{float(dist):.3f}")
-                             + f" m, {r['attempts']} attempts, {r['recoveries']} recoveries", "note": notes[i]})
     first = next((i for i, r in enumerate(replays) if r), None)
     body = [f"<h1>{html.escape(title)}</h1>", f"<p>{html.escape(header)}</p>", "<h2>Methods</h2>",
             methods_table(report),
@@ -141,13 +126,42 @@ def report_page(title: str, header: str, report: dict[str, Any], rows: list[dict
         body += ["<h2>Time to success</h2>", f'<div class="rp-plot">{time_plot_svg}</div>']
     if report.get("scenes"):
         body += ["<h2>Scenes</h2>", scenes_table(report)]
+    trials_table, info = _trials_table(rows, replays, notes)
     body += ["<h2>Trials</h2>", '<p class="rp-note">click a row to replay it below (re-simulated from the '
-             "recorded actions)</p>", _table(trial_head, trial_rows, attrs)]
+             "recorded actions)</p>", trials_table]
     if first is not None:
         body += ["<h2>Replay</h2>", '<div id="replay"><div id="replay-pane"></div>',
                  legend_html((*SCENE_LEGEND, "executed")),
                  '<div class="rp-panel rp-info" id="rp-info"></div></div>']
-    script = "" if first is None else f"""
+    script = "" if first is None else _replay_script(replays, info, first)
+    return (f'<!DOCTYPE html>\n<html><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
+            f"<style>{_CSS}{PANEL_CSS}</style></head><body>{''.join(body)}{script}</body></html>\n")
+
+
+def _trials_table(rows: list[dict[str, Any]], replays: list[list[str] | None],
+                  notes: list[str]) -> tuple[str, list[dict[str, Any]]]:
+    """-> (the trials table, one row per trial, clickable where it has a replay; each trial's replay caption)."""
+    trial_head = ["scene", "method", "outcome", "stop", "final dist (m)", "time (s)", "attempts", "recoveries",
+                  "actions", "replay"]
+    trial_rows, attrs, info = [], [], []
+    for i, r in enumerate(rows):
+        ok = r["success"]
+        outcome = '<span class="rp-ok">success</span>' if ok else '<span class="rp-fail">failure</span>'
+        dist = r["final_distance_m"]
+        trial_rows.append([html.escape(str(r["scene"])), html.escape(str(r["method"])), outcome,
+                           html.escape(str(r["stop_reason"])), "inf" if dist is None else f"{float(dist):.3f}",
+                           f"{float(r['time_s'] or 0):.1f}", str(r["attempts"]), str(r["recoveries"]),
+                           str(r["executed_actions"]), "&#9654;" if replays[i] else html.escape(notes[i] or "—")])
+        attrs.append(f'class="rp-trial" data-i="{i}" onclick="show({i})"' if replays[i] else "")
+        info.append({"scene": str(r["scene"]), "method": str(r["method"]), "success": bool(ok),
+                     "text": f"{r['stop_reason']}, final distance " + ("inf" if dist is None else f"{float(dist):.3f}")
+                             + f" m, {r['attempts']} attempts, {r['recoveries']} recoveries", "note": notes[i]})
+    return _table(trial_head, trial_rows, attrs), info
+
+
+def _replay_script(replays: list[list[str] | None], info: list[dict[str, Any]], first: int) -> str:
+    """The viewer and the script that shows trial i's replay and caption on a click (trial `first` at load)."""
+    return f"""
 <script>{viewer_javascript()}</script>
 <script>
 var replays = {script_json(replays)};
@@ -174,5 +188,3 @@ function show(i) {{
 }}
 show({first}); fit();
 </script>"""
-    return (f'<!DOCTYPE html>\n<html><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
-            f"<style>{_CSS}{PANEL_CSS}</style></head><body>{''.join(body)}{script}</body></html>\n")
