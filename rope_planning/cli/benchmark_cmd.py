@@ -19,6 +19,11 @@ from rope_planning.tasks import task_names
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    _add_benchmark_parser(sub)
+    _add_suite_parser(sub)
+
+
+def _add_benchmark_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "benchmark",
         help="run every (scene, method) trial of a test suite, in parallel, resumably",
@@ -73,6 +78,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_backend_arguments(p)
     p.set_defaults(func=run)
 
+
+def _add_suite_parser(sub: argparse._SubParsersAction) -> None:
     s = sub.add_parser(
         "suite",
         help="generate a fixed, seeded test-scene suite",
