@@ -12,7 +12,7 @@ from rope_planning.data.dataset import Dataset
 from rope_planning.errors import RopePlanningError
 from rope_planning.learning.calibration import calibrate
 from rope_planning.learning.reliability_labels import LabeledTransitions, balance, label_transitions
-from rope_planning.learning.training import FitResult, fit, prepare_run_dir
+from rope_planning.learning.training import FitReport, FitResult, fit, prepare_run_dir
 from rope_planning.learning.trajectories import split_indices
 from rope_planning.models.classifier import LearnedClassifier
 from rope_planning.models.config import DEFAULT_THRESHOLDS, ClassifierConfig, config_to_dict
@@ -106,8 +106,7 @@ def train_classifier(dynamics: Any, data: Dataset, config: ClassifierConfig, out
     ew = config.error_weight
     result = fit(clf.net, bce_loss(clf, tv, tg, ty, pos_weight, te, ew), len(ty), len(vy), config.train,
                  val_loss_fn=bce_loss(clf, vv, vg, vy, pos_weight, ve, ew) if len(vy) else None,
-                 log_path=run / "metrics.jsonl" if run else None, desc=f"classifier ({config.encoder})",
-                 progress=progress)
+                 report=FitReport(f"classifier ({config.encoder})", run / "metrics.jsonl" if run else None, progress))
     if config.calibrate and len(vy) and len(torch.unique(vy)) == 2:
         clf.net.eval()
         with torch.no_grad():

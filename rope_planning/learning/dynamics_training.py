@@ -17,7 +17,7 @@ import torch
 
 from rope_planning.data.dataset import Dataset
 from rope_planning.learning.dynamics_evaluation import predict_chunked, transitions
-from rope_planning.learning.training import FitResult, fit, prepare_run_dir
+from rope_planning.learning.training import FitReport, FitResult, fit, prepare_run_dir
 from rope_planning.learning.trajectories import split_indices, window_scene_index, windows
 from rope_planning.models.config import DynamicsConfig, config_to_dict
 from rope_planning.models.dynamics import DynamicsNet, Frame, IdentityFrame, LearnedDynamics, rollout_net
@@ -143,8 +143,7 @@ def train_dynamics(data: Dataset, config: DynamicsConfig, out: str | Path | None
             "dataset_id": data.dataset_id, "task": data.task.name, "trajectories": len(data),
             "steps": data.steps, **(sources or {}), "val_trajectories": val_idx.tolist()})
     result = fit(model.net, loss_on(tw), len(tw), len(vw), config.train, val_loss_fn=loss_on(vw),
-                 log_path=run / "metrics.jsonl" if run else None, desc=f"dynamics ({config.variant})",
-                 progress=progress)
+                 report=FitReport(f"dynamics ({config.variant})", run / "metrics.jsonl" if run else None, progress))
     extra = {}
     if config.variant == "pe" and config.calibrate:
         model.net.eval()
@@ -168,7 +167,7 @@ def fit_vector_dynamics(x: np.ndarray, u: np.ndarray, x_next: np.ndarray, config
     frame = IdentityFrame()
     started = time.perf_counter()
     result = fit(net, lambda i: rollout_loss(net, frame, tw, i), len(tw), len(vw), config.train,
-                 val_loss_fn=lambda i: rollout_loss(net, frame, vw, i), desc="vector dynamics",
-                 progress=progress)
+                 val_loss_fn=lambda i: rollout_loss(net, frame, vw, i),
+                 report=FitReport("vector dynamics", progress=progress))
     result.seconds = time.perf_counter() - started
     return net, result, [row["val_loss"] for row in result.history]

@@ -17,7 +17,7 @@ from rope_planning.learning.dynamics_evaluation import held_out
 from rope_planning.learning.metrics import auroc
 from rope_planning.learning.recovery_evaluation import CHOOSERS, timed_escape_figures
 from rope_planning.learning.recovery_labels import WorldCache, true_recovery_probability
-from rope_planning.learning.training import FitResult, fit, prepare_run_dir
+from rope_planning.learning.training import FitReport, FitResult, fit, prepare_run_dir
 from rope_planning.learning.trajectories import split_indices
 from rope_planning.models.config import RecoveryModelConfig, config_to_dict
 from rope_planning.models.recovery import LearnedRecovery
@@ -135,7 +135,7 @@ def train_recovery(dynamics: Any, classifier: Any, data: Dataset, config: Recove
     x, y = x.to(device), y.to(device)
     result = fit(model.net, weighted_bce(model, x[ti], y[ti], pos_weight), len(ti), len(vi), config.train,
                  val_loss_fn=weighted_bce(model, x[vi], y[vi], pos_weight) if len(vi) else None,
-                 log_path=run / "metrics.jsonl" if run else None, desc="recovery", progress=progress)
+                 report=FitReport("recovery", run / "metrics.jsonl" if run else None, progress))
     model.meta = {"extra": {"val_trajectories": val_traj.tolist()}}
     if run is not None:
         model.save(run, extra={**stats, "val_trajectories": val_traj.tolist(),
