@@ -18,7 +18,8 @@ from rope_planning.models.devices import NoCudaError
 ROOT = Path(rope_planning.__file__).parent
 FLAG = re.compile(r"(?<![\w-])--(\{|[a-z][a-z0-9-]*)")
 # Modules that build a command line of their own (not rope-planning's): module -> why.
-OWN_COMMAND_LINE = {"viz/meshcat_server.py": "starts itself as a subprocess with its own flags"}
+OWN_COMMAND_LINE = {"viz/meshcat_server.py": "starts itself as a subprocess with its own flags",
+                    "version.py": "runs `git status` with git's own flags (provenance)"}
 
 
 def _docstrings(tree: ast.AST) -> set[int]:
