@@ -35,7 +35,7 @@ from rope_planning.planning.transition_gates import ClassifierGate
 from rope_planning.planning.tree_neighbours import TreeNeighbours
 from rope_planning.scenes.scene import Scene
 
-from bench_planner import _timed  # scripts/ is on sys.path when these scripts run
+from bench_planner import _timed  # this folder is on sys.path when these scripts run
 
 
 def tree_run(task, scene, dyn, clf, config: PlannerConfig, extensions: int) -> dict[str, float]:

@@ -261,7 +261,7 @@ def main() -> int:
     devices = args.device or ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
     print(f"task {task.name}; {source}; torch threads 1; torch devices {', '.join(devices)}")
     if args.batched:
-        from bench_batched import batched_main  # scripts/ is on sys.path when this script runs
+        from bench_batched import batched_main  # this folder is on sys.path when this script runs
 
         ref = float(np.median([1e6 * model_forward(task, scene, dyn, clf, 1)["dynamics"] for _ in range(args.repeats)]))
         return batched_main(args, task, scene, dyn, clf, source, ref)
