@@ -4,7 +4,7 @@ A small MLP is fit on the score's logit stacked with candidate inputs, out of fo
 trajectory, since the transitions of one trajectory are correlated), and each column subset's AUROC
 gets a trajectory-bootstrap interval and its paired difference to the first subset on the same
 resamples. Used by the research experiments in scripts/experiments/ (trust_diagnostics.py,
-hidden_state_check.py); docs/reliability.md and docs/models.md hold their figures.
+hidden_state_check.py); docs/models.md holds their figures.
 """
 
 from __future__ import annotations
