@@ -182,12 +182,23 @@ def _unit(*parts: object) -> float:
     return zlib.crc32("/".join(map(str, parts)).encode()) / 2**32
 
 
-def _record(task_name: str, scene_path: str, method: str, budget_s: float, seed: int, final: float,
-            time_spent: float, attempts: list[dict[str, Any]], n_recoveries: int) -> dict[str, Any]:
+@dataclasses.dataclass(frozen=True)
+class _TrialArgs:
+    """The arguments of a plain trial function: which trial a record is of."""
+
+    task_name: str
+    scene_path: str
+    method: str
+    budget_s: float
+    seed: int
+
+
+def _record(trial: _TrialArgs, final: float, time_spent: float, attempts: list[dict[str, Any]],
+            n_recoveries: int) -> dict[str, Any]:
     """A dict with the keys of `rope_planning.planning.TrialRecord.to_dict()` that the report reads."""
-    return {"method": method, "task": task_name, "scene_file": scene_path, "seed": seed, "budget_s": budget_s,
-            "success": final <= task_class(task_name).goal_tolerance, "final_distance": final,
-            "time_spent": time_spent, "attempts": attempts,
+    return {"method": trial.method, "task": trial.task_name, "scene_file": trial.scene_path, "seed": trial.seed,
+            "budget_s": trial.budget_s, "success": final <= task_class(trial.task_name).goal_tolerance,
+            "final_distance": final, "time_spent": time_spent, "attempts": attempts,
             "recoveries": [{"attempt": i} for i in range(n_recoveries)], "executed_actions": [],
             "n_attempts": len(attempts), "n_recoveries": n_recoveries}
 
@@ -203,13 +214,13 @@ def synthetic_trial(task_name: str, scene_path: str, method: str, budget_s: floa
     n = int(rng.integers(1, 5))
     attempts = [{"index": i, "planning_time": budget_s / n, "status": "exact" if reached else "approximate",
                  "tree_size": int(rng.integers(10, 2000))} for i in range(n)]
-    return _record(task_name, scene_path, method, budget_s, seed, final, float(budget_s), attempts,
+    return _record(_TrialArgs(task_name, scene_path, method, budget_s, seed), final, float(budget_s), attempts,
                    int(rng.integers(0, 3)))
 
 
 def noop_trial(task_name: str, scene_path: str, method: str, budget_s: float, seed: int) -> dict[str, Any]:
     """Does nothing: what is left of a run's time is the benchmark's own cost."""
-    return _record(task_name, scene_path, method, budget_s, seed, 0.0, 0.0, [], 0)
+    return _record(_TrialArgs(task_name, scene_path, method, budget_s, seed), 0.0, 0.0, [], 0)
 
 
 TRIAL_FUNCTIONS: dict[str, Callable[[str | None, PlannerConfig | None, str], TrialFunction]] = {
