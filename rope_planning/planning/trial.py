@@ -19,8 +19,11 @@ key) read back with those fields None.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
 from rope_planning.models.interfaces import ModelSet
@@ -37,20 +40,37 @@ from rope_planning.sim.rope_env import RopeEnv
 from rope_planning.tasks.base import Task
 
 __all__ = ["RECORD_FORMAT", "STOP_REASONS", "PlanningAttempt", "RecoveryEvent", "TrialRecord", "TrialTrace",
-           "attempt_limit", "run_trial"]
+           "TrialOptions", "attempt_limit", "run_trial"]
 
 
-def run_trial(task: Task, scene: Scene, spec: TrialSpec, models: ModelSet,
-              progress: Callable[[str], None] | None = None, trace: TrialTrace | None = None,
-              scene_file: str | None = None, clock: TrialClock | None = None, checked: bool = False) -> TrialRecord:
+@dataclasses.dataclass(frozen=True)
+class TrialOptions:
+    """How `run_trial` runs and reports, beyond what the spec asks: `progress` gets status lines, `trace`
+    collects the executed states and plans (for a replay), `scene_file` is recorded with the trial, `clock`
+    is what the budget counts (default: a fresh one of `spec.config.trial.budget_kind`, started now; its
+    kind must match), `checked`: the caller (a command that checks a scene before loading its models) has
+    run `check_problem` and `Method.check_models` already, so each runs once."""
+
+    progress: Callable[[str], None] | None = None
+    trace: TrialTrace | None = None
+    scene_file: str | None = None
+    clock: TrialClock | None = None
+    checked: bool = False
+
+
+def run_trial(task: Task, scene: Scene, spec: TrialSpec, models: ModelSet, options: TrialOptions | None = None,
+              **keywords: Any) -> TrialRecord:
     """Plan and execute `scene` as `spec` asks (method, budget, seed, planner settings) with `models` (the
-    learned `ModelBundle` or any `ModelSet`). `clock`: what the budget counts (default: a fresh one of
-    `spec.config.trial.budget_kind`, started now; its kind must match). Raises RopePlanningError on bad
-    input before any planning (`check_problem`, `Method.check_models`) unless `checked`: the caller (a
-    command that checks a scene before loading its models) has run both already, so each runs once."""
+    learned `ModelBundle` or any `ModelSet`), run as `options` say; `keywords`: the fields of a
+    `TrialOptions` instead (``run_trial(..., progress=print, clock=c)``). Raises RopePlanningError on bad
+    input before any planning (`check_problem`, `Method.check_models`) unless `options.checked`."""
+    if options is not None and keywords:
+        raise TypeError("run_trial takes options or TrialOptions keywords, not both")
+    options = options or TrialOptions(**keywords)
+    progress, clock = options.progress, options.clock
     limits = spec.config.trial
     recipe = make_method(spec.method)
-    if not checked:
+    if not options.checked:
         check_problem(task, scene)
         recipe.check_models(models, task)
     clock = clock or make_clock(limits.budget_kind, _torch_threads())
@@ -63,10 +83,10 @@ def run_trial(task: Task, scene: Scene, spec: TrialSpec, models: ModelSet,
     state, _ = env.reset(seed=spec.seed)
     if progress is not None and hasattr(planner, "heartbeat"):
         planner.heartbeat = progress  # a long attempt prints a status line every few seconds
-    record = _new_record(task, scene, spec, state, clock.kind, scene_file)
-    if trace is not None:
-        trace.executed_states.append(state.copy())
-    runner = ActionRunner(task, env, state, make_budget(clock, spec.budget_s, limits), record, trace)
+    record = _new_record(task, scene, spec, state, clock.kind, options.scene_file)
+    if options.trace is not None:
+        options.trace.executed_states.append(state.copy())
+    runner = ActionRunner(task, env, state, make_budget(clock, spec.budget_s, limits), record, options.trace)
     loop = TrialLoop(scene=scene, seed=spec.seed, limits=limits, planner=planner, recovery=recovery, rng=rng,
                      runner=runner, say=progress or (lambda line: None))
     return loop.run()
