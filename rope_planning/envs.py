@@ -28,13 +28,14 @@ def env_tasks() -> dict[str, str]:
 
 
 def make_rope_env(task: str = "dragging", kind: str = "cluttered", scene: Any = None,
-                  render_mode: str | None = None, task_options: dict[str, Any] | None = None,
-                  host: str = "127.0.0.1", width: int = 640, height: int = 480,
-                  max_episode_steps: int | None = None, measure_penetration: bool = True) -> Any:
+                  task_options: dict[str, Any] | None = None, host: str = "127.0.0.1", **keywords: Any) -> Any:
     """A `RopeEnv` of `task` that samples `kind` scenes, or plays `scene` (a Scene or a scene JSON file,
     whose own task config is used) at every reset. `host`: where the "human" meshcat view listens.
-    `measure_penetration`: info["penetration"] in metres (False: NaN, "not measured", a little faster)."""
+    `keywords`: the env's `EnvOptions` (sim/env_options.py) `render_mode`, `width`, `height`,
+    `max_episode_steps` and `measure_penetration` (default True here: info["penetration"] in metres;
+    False: NaN, "not measured", a little faster)."""
     from rope_planning.scenes import SCENE_KINDS, Scene, generate_scene
+    from rope_planning.sim.env_options import EnvOptions
     from rope_planning.sim.rope_env import RopeEnv
     from rope_planning.tasks import make_task
 
@@ -46,13 +47,14 @@ def make_rope_env(task: str = "dragging", kind: str = "cluttered", scene: Any = 
         raise ValueError(f"scene is a {scene.task} scene, the env's task is {task}")
     t = scene.make_task() if scene is not None else make_task(task, options=task_options)
     view = None
-    if render_mode == "human":
+    if keywords.get("render_mode") == "human":
         from rope_planning.viz.live_env_view import LiveEnvView
 
         view = LiveEnvView(host)
     source = functools.partial(generate_scene, t) if scene is None else None
-    return RopeEnv(t, scene, measure_penetration, render_mode=render_mode, max_episode_steps=max_episode_steps,
-                   scene_source=source, scene_kind=kind, human_view=view, width=width, height=height)
+    options = EnvOptions(**{"measure_penetration": True, **keywords}, scene_source=source, scene_kind=kind,
+                         human_view=view)
+    return RopeEnv(t, scene, options)
 
 
 def register_envs() -> None:

@@ -7,9 +7,8 @@ the out-of-range action rule in `sim/gym_spaces.py`; frames in `sim/frame_render
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 import gymnasium
 import mujoco
@@ -18,6 +17,7 @@ import numpy as np
 from rope_planning.errors import RopePlanningError
 from rope_planning.geometry.obstacles import Obstacle
 from rope_planning.geometry.sdf import scene_sdf
+from rope_planning.sim.env_options import EnvOptions, HumanView  # noqa: F401 (HumanView re-exported)
 from rope_planning.sim.frame_renderer import FrameRenderer
 from rope_planning.sim.grasp import GraspMonitor, gripper_bodies
 from rope_planning.sim.gym_spaces import action_space, observation_space, project_action
@@ -55,14 +55,6 @@ class ActionError(RopePlanningError, ValueError):
     """An action the simulator cannot execute (wrong shape, NaN or infinite)."""
 
 
-class HumanView(Protocol):
-    """What render_mode "human" draws into (rope_planning.viz.live_env_view.LiveEnvView: meshcat)."""
-
-    def show(self, task: Task, scene: Any, state: np.ndarray) -> None: ...
-
-    def close(self) -> None: ...
-
-
 class RopeEnv(gymnasium.Env):
     """One task in one scene (or a new scene from `scene_source` at every reset).
 
@@ -85,19 +77,21 @@ class RopeEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}
 
-    def __init__(self, task: Task, scene: Any | None = None, measure_penetration: bool = False, *,
-                 render_mode: str | None = None, max_episode_steps: int | None = None,
-                 scene_source: Callable[[str, int], Any] | None = None, scene_kind: str = "cluttered",
-                 human_view: HumanView | None = None, width: int = 640, height: int = 480):
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        if max_episode_steps is not None and max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps}")
+    def __init__(self, task: Task, scene: Any | None = None, options: EnvOptions | None = None, **keywords: Any):
+        """`options` (or its fields as `keywords`: ``RopeEnv(task, scene, max_episode_steps=2)``): `EnvOptions`."""
+        if options is not None and keywords:
+            raise TypeError("RopeEnv takes options or EnvOptions keywords, not both")
+        o = options or EnvOptions(**keywords)
+        if o.render_mode is not None and o.render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                             f"got {o.render_mode!r}")
+        if o.max_episode_steps is not None and o.max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be a positive integer or None, got {o.max_episode_steps}")
         self.task = task
-        self.measure_penetration = measure_penetration
-        self.render_mode, self.max_episode_steps = render_mode, max_episode_steps
-        self.scene_source, self.scene_kind, self.human_view = scene_source, scene_kind, human_view
-        self.frame_size = (width, height)
+        self.measure_penetration = o.measure_penetration
+        self.render_mode, self.max_episode_steps = o.render_mode, o.max_episode_steps
+        self.scene_source, self.scene_kind, self.human_view = o.scene_source, o.scene_kind, o.human_view
+        self.frame_size = (o.width, o.height)
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / float(task.options.action_duration)}
         self.observation_space = observation_space(task)
         self.action_space = action_space(task)
