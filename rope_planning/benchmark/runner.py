@@ -100,27 +100,33 @@ def own_trials(entries: list[dict[str, Any]], file: Path, header: dict[str, Any]
     return [e for e in entries if foreign(e) is None]
 
 
-def run_benchmark(
-    suite: Suite,
-    methods: Sequence[str],
-    out: str | Path,
-    trial_fn: TrialFunction | PlainTrialFunction,
-    trial_function_name: str,
-    budget_s: float = 180.0,
-    seed: int = 0,
-    backend: BackendConfig | None = None,
-    max_scenes: int | None = None,
-    progress: bool = True,
-) -> RunSummary:
-    """Run the missing trials of (suite x methods) into `out`; see the module docstring.
+@dataclasses.dataclass(frozen=True)
+class BenchmarkOptions:
+    """How `run_benchmark` runs beyond which trials: `budget_s` seconds per trial (on the trial function's
+    budget clock), the run `seed`, the `backend` (default: in this process; its `fresh_process` runs each
+    trial in a new worker process), `max_scenes` (only the suite's first N; None: all) and the progress bar."""
+
+    budget_s: float = 180.0
+    seed: int = 0
+    backend: BackendConfig | None = None
+    max_scenes: int | None = None
+    progress: bool = True
+
+
+def run_benchmark(suite: Suite, methods: Sequence[str], out: str | Path, trial_fn: TrialFunction | PlainTrialFunction,
+                  trial_function_name: str, options: BenchmarkOptions | None = None, **keywords: Any) -> RunSummary:
+    """Run the missing trials of (suite x methods) into `out`; see the module docstring. `options` (or its
+    fields as `keywords`: ``run_benchmark(..., budget_s=30, progress=False)``): see `BenchmarkOptions`.
 
     Every trial is a `TrialSpec`: the method, `budget_s`, the scene's seed (`trial_seed(seed, i)`) and
-    the trial function's `planner_config()` (a plain function is wrapped: `as_trial_function`). `backend`:
-    where the trials run (default: in this process); its `fresh_process` runs each in a new worker process.
+    the trial function's `planner_config()` (a plain function is wrapped: `as_trial_function`).
     """
-    request = BenchmarkRequest(suite, tuple(methods), as_trial_function(trial_fn), trial_function_name, budget_s, seed,
-                               max_scenes)
-    return BenchmarkRun(request, Path(out), backend or BackendConfig(), progress).run()
+    if options is not None and keywords:
+        raise TypeError("run_benchmark takes options or BenchmarkOptions keywords, not both")
+    o = options or BenchmarkOptions(**keywords)
+    request = BenchmarkRequest(suite, tuple(methods), as_trial_function(trial_fn), trial_function_name, o.budget_s,
+                               o.seed, o.max_scenes)
+    return BenchmarkRun(request, Path(out), o.backend or BackendConfig(), o.progress).run()
 
 
 class BenchmarkRun:
