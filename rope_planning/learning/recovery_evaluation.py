@@ -16,6 +16,7 @@ comparisons are paired: exact one-sided McNemar test on the discordant states.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -31,24 +32,56 @@ CHOOSERS = ("network", "random", "model_based")
 DIAGNOSTICS = ("any_candidate",)
 
 
-def _model_based_choice(dynamics: Any, classifier: Any, task: Task, state: np.ndarray, candidates: np.ndarray,
-                        obstacles: list[Any], rng: np.random.Generator, n: int, worlds: WorldCache) -> int:
+@dataclass(frozen=True)
+class RecoveryLabeller:
+    """A state's label: `true_recovery_probability` with these models, task, `n` sampled actions and world cache."""
+
+    dynamics: Any
+    classifier: Any
+    task: Task
+    n: int = 32
+    worlds: WorldCache = field(default_factory=WorldCache)
+
+    def __call__(self, states: np.ndarray, obstacles: Any, rng: np.random.Generator) -> np.ndarray:
+        """Recovery probability of each state [B, S] in `obstacles` -> [B]."""
+        return true_recovery_probability(self.dynamics, self.classifier, self.task, states, obstacles, rng, self.n,
+                                         self.worlds)
+
+
+@dataclass(frozen=True)
+class EscapeOptions:
+    """`seed`: state i's random streams are drawn from (seed, i); `n`: candidate actions per state and sampled
+    actions per label; `stuck_threshold`: a next state whose recovery probability exceeds it escaped;
+    `choosers`: of CHOOSERS + DIAGNOSTICS."""
+
+    seed: int = 0
+    n: int = 32
+    stuck_threshold: float = 0.0
+    choosers: tuple[str, ...] = CHOOSERS
+
+
+def _model_based_choice(label: RecoveryLabeller, state: np.ndarray, candidates: np.ndarray, obstacles: list[Any],
+                        rng: np.random.Generator) -> int:
     rep = np.repeat(state[None].astype(np.float32), len(candidates), 0)
-    predicted = dynamics.predict(rep, candidates, [obstacles] * len(candidates))
-    p = true_recovery_probability(dynamics, classifier, task, predicted, obstacles, rng, n, worlds)
-    return int(np.argmax(p))
+    predicted = label.dynamics.predict(rep, candidates, [obstacles] * len(candidates))
+    return int(np.argmax(label(predicted, obstacles, rng)))
 
 
-def escape_outcomes(model: Any, dynamics: Any, classifier: Any, task: Task, states: np.ndarray,
-                    scenes: list[Scene], seed: int = 0, n: int = 32, stuck_threshold: float = 0.0,
-                    choosers: tuple[str, ...] = CHOOSERS) -> dict[str, np.ndarray]:
+def escape_outcomes(model: Any, dynamics: Any, classifier: Any, task: Task, states: np.ndarray, scenes: list[Scene],
+                    options: EscapeOptions | None = None, **keywords: Any) -> dict[str, np.ndarray]:
     """Per stuck state [N, S] (in `scenes` [N]): whether each chooser escaped in one simulated action
-    -> {chooser: bool [N]}. `model` (the recovery network) is needed only for "network". State i's
-    random streams depend only on (seed, i), so every chooser and network sees the same draws."""
+    -> {chooser: bool [N]}. `model` (the recovery network) is needed only for "network". `options` (or its
+    fields as `keywords`): `EscapeOptions`. State i's random streams depend only on (seed, i), so every
+    chooser and network sees the same draws."""
+    if options is not None and keywords:
+        raise TypeError("escape_outcomes takes options or EscapeOptions keywords, not both")
+    o = options or EscapeOptions(**keywords)
+    seed, n, choosers = o.seed, o.n, o.choosers
     unknown = set(choosers) - set(CHOOSERS + DIAGNOSTICS)
     if unknown:
         raise ValueError(f"unknown choosers {sorted(unknown)}; choose from {CHOOSERS + DIAGNOSTICS}")
-    worlds = WorldCache()
+    label = RecoveryLabeller(dynamics, classifier, task, n, WorldCache())
+    worlds = label.worlds
     envs: dict[int, RopeEnv] = {}
     out: dict[str, list[bool]] = {c: [] for c in choosers}
     for i, (state, scene) in enumerate(zip(np.asarray(states, dtype=float), scenes)):
@@ -61,8 +94,7 @@ def escape_outcomes(model: Any, dynamics: Any, classifier: Any, task: Task, stat
         if "random" in choosers:
             actions["random"] = sample_valid_action(task, state, np.random.default_rng([seed, i, 1]), world)
         if "model_based" in choosers:
-            k = _model_based_choice(dynamics, classifier, task, state, candidates, obs,
-                                    np.random.default_rng([seed, i, 2]), n, worlds)
+            k = _model_based_choice(label, state, candidates, obs, np.random.default_rng([seed, i, 2]))
             actions["model_based"] = candidates[k]
         env = envs.setdefault(id(scene), RopeEnv(task, scene))
         if "any_candidate" in choosers:
@@ -70,15 +102,13 @@ def escape_outcomes(model: Any, dynamics: Any, classifier: Any, task: Task, stat
             for a in candidates:
                 env.set_state(state)
                 nexts.append(env.step(a)[0])
-            p = true_recovery_probability(dynamics, classifier, task, np.asarray(nexts), obs,
-                                          np.random.default_rng([seed, i, 3]), n, worlds)
-            out["any_candidate"].append(bool(np.any(p > stuck_threshold)))
+            p = label(np.asarray(nexts), obs, np.random.default_rng([seed, i, 3]))
+            out["any_candidate"].append(bool(np.any(p > o.stuck_threshold)))
         for name in (c for c in choosers if c in actions):
             env.set_state(state)
             nxt = env.step(actions[name])[0]
-            p = true_recovery_probability(dynamics, classifier, task, nxt[None], obs,
-                                          np.random.default_rng([seed, i, 3]), n, worlds)[0]
-            out[name].append(bool(p > stuck_threshold))
+            p = label(nxt[None], obs, np.random.default_rng([seed, i, 3]))[0]
+            out[name].append(bool(p > o.stuck_threshold))
     return {c: np.asarray(v, dtype=bool) for c, v in out.items()}
 
 
@@ -111,11 +141,10 @@ def escape_figures(outcomes: dict[str, np.ndarray], baseline: str = "random", n_
 
 
 def timed_escape_figures(model: Any, dynamics: Any, classifier: Any, task: Task, states: np.ndarray,
-                         scenes: list[Scene], seed: int = 0, n: int = 32, stuck_threshold: float = 0.0,
-                         choosers: tuple[str, ...] = CHOOSERS) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+                         scenes: list[Scene], options: EscapeOptions = EscapeOptions()
+                         ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """`escape_outcomes` then `escape_figures` (plus "evaluate_seconds"); returns (figures, outcomes)."""
     start = time.perf_counter()
-    outcomes = escape_outcomes(model, dynamics, classifier, task, states, scenes, seed, n, stuck_threshold,
-                               choosers)
-    figures = escape_figures(outcomes, seed=seed)
+    outcomes = escape_outcomes(model, dynamics, classifier, task, states, scenes, options)
+    figures = escape_figures(outcomes, seed=options.seed)
     return {**figures, "evaluate_seconds": round(time.perf_counter() - start, 1)}, outcomes

@@ -15,7 +15,7 @@ from rope_planning.data.dataset import Dataset
 from rope_planning.errors import RopePlanningError
 from rope_planning.learning.dynamics_evaluation import held_out
 from rope_planning.learning.metrics import auroc
-from rope_planning.learning.recovery_evaluation import CHOOSERS, timed_escape_figures
+from rope_planning.learning.recovery_evaluation import CHOOSERS, EscapeOptions, RecoveryLabeller, timed_escape_figures
 from rope_planning.learning.recovery_labels import WorldCache, true_recovery_probability
 from rope_planning.learning.training import FitReport, FitResult, fit, prepare_run_dir
 from rope_planning.learning.trajectories import split_indices
@@ -59,15 +59,14 @@ def recovery_examples(dynamics: Any, classifier: Any, data: Dataset, n_samples: 
     ex = RecoveryExamples(data.states[traj, step], data.actions[traj, step], prob[traj, step + 1], traj,
                           [data.scenes[i].obstacles for i in traj], prob)
     if extra_actions and len(ex):
-        ex = _with_simulated_actions(ex, dynamics, classifier, data, extra_actions, n_samples, rng, worlds,
-                                     progress)
+        label = RecoveryLabeller(dynamics, classifier, data.task, n_samples, worlds)
+        ex = _with_simulated_actions(ex, label, data, extra_actions, rng, progress)
     return ex
 
 
-def _with_simulated_actions(ex: RecoveryExamples, dynamics: Any, classifier: Any, data: Dataset, k: int,
-                            n_samples: int, rng: np.random.Generator, worlds: WorldCache,
-                            progress: bool = False) -> RecoveryExamples:
-    task = data.task
+def _with_simulated_actions(ex: RecoveryExamples, label: RecoveryLabeller, data: Dataset, k: int,
+                            rng: np.random.Generator, progress: bool = False) -> RecoveryExamples:
+    task, worlds = data.task, label.worlds
     envs: dict[int, RopeEnv] = {}
     states, actions, nexts, trajs = [], [], [], []
     for s, ti in tqdm(zip(ex.states, ex.trajectory), total=len(ex), desc=f"recovery: {k} simulated actions",
@@ -85,7 +84,7 @@ def _with_simulated_actions(ex: RecoveryExamples, dynamics: Any, classifier: Any
     if not states:
         return ex
     obs = [data.scenes[t].obstacles for t in trajs]
-    target = true_recovery_probability(dynamics, classifier, task, np.asarray(nexts), obs, rng, n_samples, worlds)
+    target = label(np.asarray(nexts), obs, rng)
     return RecoveryExamples(np.concatenate([ex.states, np.asarray(states, np.float32)]),
                             np.concatenate([ex.actions, np.asarray(actions, np.float32)]),
                             np.concatenate([ex.target, target]), np.concatenate([ex.trajectory, trajs]),
@@ -168,9 +167,9 @@ def evaluate_recovery(model: LearnedRecovery, dynamics: Any, classifier: Any, da
     ex, order, data_eval, was_training = stuck or held_out_stuck_states(model, dynamics, classifier, data,
                                                                         max_states, seed)
     choosers = CHOOSERS if model_based else ("network", "random")
+    options = EscapeOptions(seed, model.config.n_samples, model.config.stuck_threshold, choosers)
     figures, _ = timed_escape_figures(model, dynamics, classifier, model.task, ex.states[order],
-                                      [data_eval.scenes[t] for t in ex.trajectory[order]], seed,
-                                      model.config.n_samples, model.config.stuck_threshold, choosers)
+                                      [data_eval.scenes[t] for t in ex.trajectory[order]], options)
     pred = model.recovery_probability(ex.states, ex.actions, ex.obstacles) if len(ex) else np.zeros(0)
     return {
         "task": model.task.name, "dataset_id": data.dataset_id, "held_out_split": was_training,
