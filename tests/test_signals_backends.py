@@ -100,13 +100,20 @@ def _command(kind: str, backend: str, workers: int, out: Path, tmp_path: Path) -
     return [*argv, "--workers", str(workers), "--backend", backend], ready
 
 
+def _sigint_as_in_a_terminal() -> None:
+    """SIGINT at its default in the command, as a terminal's Ctrl-C finds it: a test run started in the
+    background by a non-interactive shell inherits SIGINT ignored (POSIX), and so would the command."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _signal_run(argv: list[str], ready, sig: int, env: dict[str, str]) -> tuple[int, str, int, list[int]]:
     """Run the CLI until `ready()`, send `sig` to it (not its group); -> (exit code, stderr, pid, the pids
     of its children still running 10 s after it ended)."""
     import time
 
     proc = subprocess.Popen([sys.executable, "-m", "rope_planning.cli.main", *argv], cwd=REPO, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_sigint_as_in_a_terminal)
     deadline = time.monotonic() + 180
     while not ready():
         if proc.poll() is not None:

@@ -31,7 +31,7 @@ from rope_planning.models.classifier import load_classifier
 from rope_planning.models.dynamics import load_dynamics
 from rope_planning.learning.paired_tests import bootstrap_rate_ci, sign_flip_test
 from rope_planning.models.recovery import load_recovery
-from rope_planning.learning.recovery_evaluation import escape_figures, escape_outcomes
+from rope_planning.learning.recovery_evaluation import EscapeOptions, escape_figures, escape_outcomes
 from rope_planning.learning.recovery_training import held_out_stuck_states
 from rope_planning.data.dataset import load_dataset
 
@@ -138,12 +138,12 @@ def main() -> int:
     choosers = ("random",) if args.no_model_based else ("random", "model_based")
     tag = f"e{args.eval_seed}_n{len(order)}"
     base_out = cached(args.out / f"baselines_{tag}.json", lambda: escape_outcomes(
-        None, dynamics, classifier, data.task, states, scenes, args.eval_seed, n, stuck, choosers))
+        None, dynamics, classifier, data.task, states, scenes, EscapeOptions(args.eval_seed, n, stuck, choosers)))
     random = np.asarray(base_out["random"], bool)
     nets, rows = {}, {}
     for k, model in models.items():
         out = cached(runs[k] / f"escape_{tag}.json", lambda m=model: escape_outcomes(
-            m, dynamics, classifier, data.task, states, scenes, args.eval_seed, n, stuck, ("network",)))
+            m, dynamics, classifier, data.task, states, scenes, EscapeOptions(args.eval_seed, n, stuck, ("network",))))
         nets[k] = np.asarray(out["network"], bool)
         rows[str(k)] = escape_figures({"network": nets[k], "random": random}, seed=args.eval_seed)
         print(f"seed {k}: " + json.dumps({kk: round(v, 4) for kk, v in rows[str(k)].items()}), flush=True)
@@ -154,8 +154,8 @@ def main() -> int:
     extra = {}
     if len(models) > 1:
         ens = cached(args.out / f"ensemble_{'-'.join(map(str, args.seeds))}_{tag}.json", lambda: escape_outcomes(
-            SeedEnsemble(list(models.values())), dynamics, classifier, data.task, states, scenes, args.eval_seed,
-            n, stuck, ("network",)))
+            SeedEnsemble(list(models.values())), dynamics, classifier, data.task, states, scenes,
+            EscapeOptions(args.eval_seed, n, stuck, ("network",))))
         extra["mean of the seeds' networks"] = escape_figures(
             {"network": np.asarray(ens["network"], bool), "random": random}, seed=args.eval_seed)
     base = escape_figures({c: np.asarray(base_out[c], bool) for c in choosers}, seed=args.eval_seed) \
@@ -167,8 +167,8 @@ def main() -> int:
     if args.ceiling_states:
         m = min(args.ceiling_states, len(order))
         ceil = cached(args.out / f"ceiling_e{args.eval_seed}_m{m}.json", lambda: escape_outcomes(
-            None, dynamics, classifier, data.task, states[:m], scenes[:m], args.eval_seed, n, stuck,
-            ("any_candidate",)))
+            None, dynamics, classifier, data.task, states[:m], scenes[:m],
+            EscapeOptions(args.eval_seed, n, stuck, ("any_candidate",))))
         lo, hi = bootstrap_rate_ci(np.asarray(ceil["any_candidate"], bool), seed=args.eval_seed)
         ceiling = {"states": m, "escape_rate_any_candidate": float(np.mean(ceil["any_candidate"])),
                    "ci_low": lo, "ci_high": hi, "escape_rate_random_same_states": float(random[:m].mean()),
