@@ -9,6 +9,10 @@ on the table; dual: dx, dy, dz of each gripper). The Box is the bounding box of 
 [-max_step, max_step]^A; the admissible set itself is smaller: each gripper's displacement at most
 `max_step` long (`task.clip_action`). `RopeEnv.step` projects every action onto it and says so in
 `info["action_clipped"]` (docs/tasks.md, "gymnasium").
+
+Goal-conditioned observation (`goal_observation_space`, the env made with `goal_conditioned=True`): gymnasium's
+`Dict` of `observation` [S] (the state above), `achieved_goal` [3] (the rope's goal point, m) and `desired_goal`
+[3] (the goal, m), all float64 and unbounded.
 """
 
 from __future__ import annotations
@@ -22,6 +26,14 @@ from rope_planning.tasks.base import Task
 def observation_space(task: Task) -> spaces.Box:
     """Box [S] of float64 positions (m), unbounded."""
     return spaces.Box(-np.inf, np.inf, shape=(task.state_dim,), dtype=np.float64)
+
+
+def goal_observation_space(task: Task) -> spaces.Dict:
+    """Dict of `observation` Box [S], `achieved_goal` Box [3] and `desired_goal` Box [3], float64 metres, unbounded."""
+    def point() -> spaces.Box:
+        return spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float64)
+
+    return spaces.Dict({"observation": observation_space(task), "achieved_goal": point(), "desired_goal": point()})
 
 
 def action_space(task: Task) -> spaces.Box:
