@@ -11,6 +11,7 @@ from rope_planning.benchmark.trial_functions import BUILTIN_TRIALS, resolve_tria
 from rope_planning.models.devices import resolve_device
 from rope_planning.cli.arg_types import input_path, nonnegative_int, output_dir, positive_float, positive_int, task_name
 from rope_planning.cli.planner_options import add_config_options, resolve_planner_config
+from rope_planning.cli.scene_input import models_path
 from rope_planning.errors import RopePlanningError
 from rope_planning.cli.backend_options import add_backend_arguments, backend_config
 from rope_planning.run_folders import BENCHMARK_RUN, claim_output_folder
@@ -60,8 +61,9 @@ def _add_benchmark_parser(sub: argparse._SubParsersAction) -> None:
         type=int,
         help="only the first N scenes of the suite (default: all; more can be added later into the same --out)",
     )
-    p.add_argument("--models", help="trained model folder (DIR/dynamics, DIR/classifier, DIR/recovery, as "
-                                    "`plan --models`) instead of the task's defaults in data/models/<task>")
+    p.add_argument("--models", type=models_path,
+                   help="trained model folder (DIR/dynamics, DIR/classifier, DIR/recovery, as `plan --models`; or "
+                        "shipped models by name: dragging, dual) instead of the task's shipped defaults")
     p.add_argument(
         "--trial",
         default="planner",
@@ -113,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     if args.trial != "planner" and (args.config or args.overrides or args.budget_clock):
         raise RopePlanningError("--config, --set and --budget-clock set the planner; they apply to --trial planner "
                                 "only")
-    trial_fn = resolve_trial_function(args.trial, args.models, config, resolve_device(args.device))
+    trial_fn = resolve_trial_function(args.trial, args.models and str(args.models), config, resolve_device(args.device))
     trial_fn.check_methods(methods)
     summary = run_benchmark(
         suite,

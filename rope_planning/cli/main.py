@@ -36,6 +36,7 @@ COMMAND_MODULES = (
     "rope_planning.cli.benchmark_cmd",
     "rope_planning.cli.report_cmd",
     "rope_planning.cli.check_cmd",
+    "rope_planning.cli.shipped_cmd",
 )
 
 EXIT_USER_ERROR = 1

@@ -11,9 +11,6 @@ import numpy as np
 
 from rope_planning.atomic_files import atomic_write_text
 from rope_planning.cli.arg_types import (
-    MAX_SCENE_BYTES,
-    input_file,
-    input_path,
     nonnegative_int,
     output_file,
     positive_float,
@@ -21,7 +18,7 @@ from rope_planning.cli.arg_types import (
     task_name,
 )
 from rope_planning.cli.planner_options import add_config_options, resolve_planner_config
-from rope_planning.cli.scene_input import load_scene
+from rope_planning.cli.scene_input import load_scene, models_path, scene_file
 from rope_planning.errors import RopePlanningError
 from rope_planning.planning import (PLANNER_NAMES, PlannerConfig, TrialRecord, TrialSpec, TrialTrace, method_names,
                                     run_trial)
@@ -72,12 +69,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--task", type=task_name, default=None,
                    help=f"task name ({', '.join(task_names())}); default: the scene's own task (with the scene's "
                         "task_config); a different task is refused")
-    p.add_argument("--scene", required=True, type=input_file(MAX_SCENE_BYTES),
-                   help="scene JSON file (rope-planning scene)")
-    p.add_argument("--models", type=input_path,
+    p.add_argument("--scene", required=True, type=scene_file,
+                   help="scene JSON file (rope-planning scene), or a shipped scene's name: demo_dragging, demo_dual, "
+                        "SUITE/scene_NNN such as dragging_quick/scene_000 (rope-planning shipped lists them)")
+    p.add_argument("--models", type=models_path,
                    help="directory of trained models: DIR/dynamics, DIR/classifier, DIR/recovery (run folders of "
                         "`train --out DIR/<name>`; any may be absent if the method does not use it), or DIR/<name>"
-                        ".safetensors; default: the shipped data/models/<task>")
+                        ".safetensors, or shipped models by name (dragging, dual); default: the shipped models of "
+                        "the scene's task")
     p.add_argument("--record", type=output_file, help="write the trial record (JSON) here")
     p.add_argument("--html", type=output_file, help="write a self-contained meshcat HTML replay here")
     add_planner_options(p, budget=180.0)

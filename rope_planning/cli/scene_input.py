@@ -1,13 +1,38 @@
 """Reading a user's scene file at the command-line boundary: size-capped, and every way the file can
-be wrong (a folder, too large, nested too deeply for the JSON parser) is a `RopePlanningError`."""
+be wrong (a folder, too large, nested too deeply for the JSON parser) is a `RopePlanningError`.
+
+`scene_file` and `models_path` are argparse types that also take a shipped name (`demo_dragging`,
+`dragging_quick/scene_000`; models `dragging`, `dragging/classifier`; see `rope_planning.shipped_files`):
+a path that exists wins, an unknown name is one line listing the shipped names."""
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
-from rope_planning.cli.arg_types import MAX_SCENE_BYTES
+from rope_planning.cli.arg_types import MAX_SCENE_BYTES, InputPath, input_file
 from rope_planning.errors import RopePlanningError
 from rope_planning.scenes import Scene
+from rope_planning.shipped_files import resolve_models, resolve_scene
+
+
+def scene_file(text: str) -> InputPath:
+    """argparse type: a scene file (`input_file(MAX_SCENE_BYTES)`), or the shipped scene of that name."""
+    try:
+        path = resolve_scene(text)
+    except RopePlanningError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return input_file(MAX_SCENE_BYTES)(str(path))
+
+
+def models_path(text: str) -> InputPath:
+    """argparse type: a models folder, run folder or checkpoint, or the shipped models of that name."""
+    if not text:
+        raise argparse.ArgumentTypeError("empty path")
+    try:
+        return InputPath(resolve_models(text))
+    except RopePlanningError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def load_scene(path: Path, max_bytes: int = MAX_SCENE_BYTES) -> Scene:

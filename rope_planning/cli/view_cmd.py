@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from rope_planning.atomic_files import atomic_write_text
-from rope_planning.cli.arg_types import MAX_SCENE_BYTES, host, input_file, input_path, output_file, positive_float
-from rope_planning.cli.scene_input import load_scene
+from rope_planning.cli.arg_types import host, input_path, output_file, positive_float
+from rope_planning.cli.scene_input import load_scene, scene_file
 from rope_planning.errors import RopePlanningError
 from rope_planning.scenes import Scene
 from rope_planning.tasks import Task
@@ -26,7 +26,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                "  rope-planning view data/drag_cluttered --trajectory 3 --html traj3.html",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("dataset", nargs="?", type=input_path, metavar="DIR", help="dataset directory (from `collect`)")
-    p.add_argument("--scene", type=input_file(MAX_SCENE_BYTES), help="scene JSON file (from `scene`)")
+    p.add_argument("--scene", type=scene_file,
+                   help="scene JSON file (from `scene`), or a shipped scene's name: demo_dragging, demo_dual, "
+                        "dragging_quick/scene_000 (rope-planning shipped lists them)")
     p.add_argument("--trajectory", type=int, default=0, metavar="I",
                    help="trajectory index in DIR (default 0)")
     p.add_argument("--html", type=output_file, metavar="OUT.html", help="write a self-contained HTML page here")
