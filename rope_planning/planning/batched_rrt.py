@@ -101,8 +101,7 @@ class BatchedRrtPlanner(GatedSearch):
                    or (math.isfinite(time_limit) and clock() > deadline)):
             if self.heartbeat is not None and time.monotonic() >= next_beat:
                 next_beat += HEARTBEAT_S
-                self.heartbeat(f"planning: {time.monotonic() - started:.0f} s, {ext.stats.extensions} extensions, "
-                               f"{ext.stats.rejected} rejected by the gate")
+                self.heartbeat(f"{ext.stats.extensions:,} extensions, {ext.stats.rejected:,} rejected by the gate")
             b = int(min(self.round_size(tree.n), cap - ext.stats.extensions))
             samples = self.rng.uniform(self.low, self.high, (b, task.state_dim))
             samples[self.rng.random(b) < self.config.goal_bias] = goal_x

@@ -139,8 +139,9 @@ class OmplPlanner(GatedSearch):
                                     f"planning.batched_rrt.BatchedRrtPlanner)")
         super().__init__(task, obstacles, goal, dynamics, gate, config, clearance)
         self.goal_dims = goal_dims(task)
-        # Called with a one-line status every HEARTBEAT_S of wall time while an attempt runs (the CLI
-        # prints it, so a long attempt is not silent); None: quiet. Never changes the search.
+        # Called with a one-line status ("3,100 extensions, 20 rejected by the gate") every HEARTBEAT_S of
+        # wall time while an attempt runs; a trial's budget puts its clock in front (TrialBudget.plan) and
+        # the CLI prints it, so a long attempt is not silent. None: quiet. Never changes the search.
         self.heartbeat: Callable[[str], None] | None = None
 
     # ---- conversion at the OMPL boundary -------------------------------------------------
@@ -235,8 +236,7 @@ class OmplPlanner(GatedSearch):
         def stop() -> bool:
             if heartbeat is not None and time.monotonic() >= next_beat[0]:
                 next_beat[0] += HEARTBEAT_S
-                heartbeat(f"planning: {time.monotonic() - started:.0f} s, {stats.extensions} extensions, "
-                          f"{stats.rejected} rejected by the gate")
+                heartbeat(f"{stats.extensions:,} extensions, {stats.rejected:,} rejected by the gate")
             return (self.extender.not_progressing or stats.extensions >= cap
                     or (timed and clock() > deadline))
         return stop

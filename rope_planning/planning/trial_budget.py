@@ -5,11 +5,18 @@
 clock (tree extensions: `limits.attempt_extensions` per attempt, `limits.trial_extensions` per trial;
 planning is not timed, so the record's planning times are None). `run_trial` (planning/trial.py)
 reads only this object, whatever the budget counts.
+
+Every progress line it writes names its clock and shows used/budget in the budget's own unit, with the
+wall seconds since the trial started beside it: ``4.2/10 robot s (wall 9 s)``,
+``3,100/20,000 extensions (wall 9 s)``. A planner's heartbeat (`OmplPlanner.heartbeat`: what the
+running attempt has done, e.g. "3,100 extensions, 20 rejected by the gate") is prefixed so while
+`plan` runs: ``planning: 4.2/10 robot s (wall 9 s), 3,100 extensions, 20 rejected by the gate``.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from typing import TypeVar
 
@@ -34,8 +41,10 @@ def attempt_limit(config: TrialConfig, remaining: float) -> float:
 class TrialBudget:
     """What both budgets share: the clock, the limits, the tree extensions and planning seconds spent."""
 
-    def __init__(self, clock: TrialClock, budget_s: float, limits: TrialConfig):
+    def __init__(self, clock: TrialClock, budget_s: float, limits: TrialConfig,
+                 wall: Callable[[], float] = time.monotonic):
         self.clock, self.budget_s, self.limits = clock, budget_s, limits
+        self.wall, self.wall0 = wall, wall()  # wall seconds, for the progress lines only
         self.extensions_used = 0  # tree extensions (MPPI: model calls) of all attempts
         self.planning_s = 0.0  # s of the clock: planning and recovery scoring (counted on a timed clock only)
 
@@ -49,8 +58,15 @@ class TrialBudget:
 
     def plan(self, planner: Planner, state: np.ndarray, seed: int, remaining: float) -> PlanResult:
         """One planning attempt from `state` [S], bounded by this budget (`remaining`: as just read);
-        counts its extensions."""
-        result = self._plan(planner, state, seed, remaining)
+        counts its extensions. The planner's heartbeat lines (if it has one) get the budget's clock in front."""
+        beat = getattr(planner, "heartbeat", None)
+        if beat is not None:
+            planner.heartbeat = lambda note: beat(f"planning: {self.progress_note()}, {note}")
+        try:
+            result = self._plan(planner, state, seed, remaining)
+        finally:
+            if beat is not None:
+                planner.heartbeat = beat
         self.extensions_used += int(result.stats.get("extensions", 0))
         return result
 
@@ -79,11 +95,16 @@ class TrialBudget:
         return self.seconds(self.clock.now())
 
     def planning_note(self, seconds: float) -> str:
-        """An attempt's planning time in its progress line ("" where planning is not timed)."""
-        return f"{seconds:.1f} s, "
+        """An attempt's planning time in its progress line, naming the clock ("" where planning is not timed)."""
+        return f"planning {seconds:.1f} {self.clock.kind} s, "
 
     def progress_note(self) -> str:
-        """How much of the budget is spent, for a progress line."""
+        """How much of the budget is spent, in its own unit and clock, with wall seconds beside it:
+        "4.2/10 robot s (wall 9 s)"."""
+        return f"{self.used_note()} (wall {self.wall() - self.wall0:.0f} s)"
+
+    def used_note(self) -> str:
+        """Used/budget in the budget's unit, naming its clock."""
         raise NotImplementedError
 
 
@@ -102,8 +123,13 @@ class SecondsBudget(TrialBudget):
     def count_planning(self, seconds: float) -> None:
         self.planning_s += seconds
 
+    def used_note(self) -> str:
+        return f"{self.clock.now():.1f}/{self.budget_s:g} {self.clock.kind} s"
+
     def progress_note(self) -> str:
-        return f"{self.clock.now():.0f}/{self.budget_s:.0f} s ({self.clock.kind})"
+        if self.clock.kind == "wall":  # the budget's clock is the wall: no second figure
+            return self.used_note()
+        return super().progress_note()
 
 
 class ExtensionsBudget(TrialBudget):
@@ -122,8 +148,8 @@ class ExtensionsBudget(TrialBudget):
     def planning_note(self, seconds: float) -> str:
         return ""
 
-    def progress_note(self) -> str:
-        return f"{self.extensions_used}/{self.limits.trial_extensions} extensions"
+    def used_note(self) -> str:
+        return f"{self.extensions_used:,}/{self.limits.trial_extensions:,} extensions"
 
 
 def make_budget(clock: TrialClock, budget_s: float, limits: TrialConfig) -> TrialBudget:
