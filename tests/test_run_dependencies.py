@@ -1,6 +1,6 @@
 """A model run names the runs it was trained against by path and checksum (config.yaml); `evaluate`
-resolves them from that and nothing else: no sibling directory, a missing or changed run is refused
-with one line, an explicit --dynamics/--classifier wins."""
+resolves them from that: a changed run is refused with one line, a missing one is looked for among the
+run's siblings by checksum only (never by name), an explicit --dynamics/--classifier wins."""
 
 import pytest
 import torch
@@ -51,14 +51,26 @@ def test_a_changed_run_is_refused_with_both_checksums(tmp_path):
     assert other.checksum[:12] in msg and trained.checksum[:12] in msg
 
 
-def test_a_missing_run_is_refused_and_no_sibling_is_guessed(tmp_path):
-    trained = _dynamics(0)
-    trained.save(tmp_path / "dynamics")  # a sibling of the run, holding the very model: not looked at
+def test_a_missing_run_is_found_beside_by_checksum_never_by_name(tmp_path):
+    trained, other = _dynamics(0), _dynamics(1)
+    trained.save(tmp_path / "away" / "dyn")  # not beside the run (one folder deeper)
+    other.save(tmp_path / "dynamics")  # named like the run it needs, but another model: never taken
     run = _run(tmp_path, {"dynamics": str(tmp_path / "gone"), "dynamics_sha256": trained.checksum})
-    with pytest.raises(RopePlanningError, match=r"the dynamics run .*gone that .* is missing") as e:
+    with pytest.raises(RopePlanningError, match=r"the dynamics run .*gone that .* is missing, and no run beside") as e:
         dependency(run, "dynamics", None)
-    assert cli_message(e.value).endswith("is missing: pass --dynamics RUN")
+    assert cli_message(e.value).endswith(f"(sha256 {trained.checksum[:12]}): pass --dynamics RUN")
+    trained.save(tmp_path / "zz_copy")  # a sibling holding the very model, under any name: found by its checksum
+    assert dependency(run, "dynamics", None) == tmp_path / "zz_copy"
     bare = tmp_path / "bare"
     bare.mkdir()
     with pytest.raises(RopePlanningError, match="does not name the classifier run"):
         dependency(bare, "classifier", None)
+
+
+def test_a_relative_recorded_path_is_relative_to_the_run(tmp_path):
+    trained = _dynamics(0)
+    trained.save(tmp_path / "build" / "runs" / "dyn")
+    run = tmp_path / "build" / "runs" / "classifier"
+    run.mkdir()
+    (run / "config.yaml").write_text(yaml.safe_dump({"dynamics": "../dyn", "dynamics_sha256": trained.checksum}))
+    assert dependency(run, "dynamics", None) == run / "../dyn"

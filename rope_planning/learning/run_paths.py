@@ -3,6 +3,7 @@ and checksum, in its config.yaml), and training refuses to mix up two runs in on
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -36,9 +37,12 @@ class DependencyRunError(RopePlanningError):
 
 def dependency(run: str | Path, name: str, explicit: Path | None) -> Path:
     """The `name` run ("dynamics", "classifier") that `run` was trained against: `explicit` when
-    given, else the run its config.yaml names (`name`: path), which must hold the checkpoint whose
-    SHA-256 it records (`{name}_sha256`). RopePlanningError, one line, when the named run is missing
-    or holds another checkpoint; nothing else (no sibling directory) is tried."""
+    given, else the run its config.yaml names (`name`: a path relative to `run`'s folder, or an
+    absolute one as older runs record), which must hold the checkpoint whose SHA-256 it records
+    (`{name}_sha256`). When the named run is missing, the sibling runs of `run` (the other folders of its
+    parent, as in a shipped bundle data/models/<task>/{dynamics,classifier,recovery}) are searched for that
+    checksum: a sibling is taken only if its checkpoint has that SHA-256, never by its name.
+    RopePlanningError, one line, when no run holds it or the named run holds another checkpoint."""
     if explicit is not None:
         return explicit
     info = run_info(run)
@@ -46,15 +50,53 @@ def dependency(run: str | Path, name: str, explicit: Path | None) -> Path:
     if not recorded or not want:
         raise DependencyRunError(f"{run} does not name the {name} run it was trained against (its config.yaml "
                                  f"has no {name!r} and {name}_sha256)", name)
-    named = Path(recorded)
+    named = recorded_path(run, recorded)
     try:
         found = recorded_checksum(named)
     except RopePlanningError:
-        raise DependencyRunError(f"the {name} run {named} that {run} was trained against is missing", name) from None
+        sibling = sibling_with_checksum(run, want)
+        if sibling is not None:
+            return sibling
+        raise DependencyRunError(f"the {name} run {named} that {run} was trained against is missing, and no run "
+                                 f"beside it holds that checkpoint (sha256 {str(want)[:12]})", name) from None
     if found != want:
         raise DependencyRunError(f"the {name} run {named} holds another model (sha256 {str(found)[:12]}, {run} was "
                                  f"trained against {str(want)[:12]})", name)
     return named
+
+
+def run_folder(run: str | Path) -> Path:
+    """The folder of a run directory or of a loose checkpoint file."""
+    p = Path(run)
+    return p.parent if p.suffix == ".safetensors" else p
+
+
+def recorded_path(run: str | Path, recorded: str | Path) -> Path:
+    """A path recorded in `run`'s config.yaml: relative ones are relative to the run's folder."""
+    p = Path(recorded)
+    return p if p.is_absolute() else run_folder(run) / p
+
+
+def sibling_with_checksum(run: str | Path, sha256: str) -> Path | None:
+    """The first (by name) other run folder beside `run` whose checkpoint records `sha256`, else None."""
+    here = run_folder(run).resolve()
+    for other in sorted(here.parent.iterdir()) if here.parent.is_dir() else []:
+        if other.resolve() == here or not (other / "model.safetensors").is_file():
+            continue
+        try:
+            if recorded_checksum(other) == sha256:
+                return other
+        except RopePlanningError:  # an unreadable checkpoint beside the run is not the one
+            continue
+    return None
+
+
+def provenance(out: str | Path, **paths: str | Path) -> dict[str, str]:
+    """Paths to record in a run's config.yaml and checkpoint (`data=...`, `dynamics=...`), each relative to the
+    run folder `out`, so that a build folder or a shipped bundle copied elsewhere still resolves them and no
+    absolute path of the building machine is recorded."""
+    base = Path(out).resolve()
+    return {k: os.path.relpath(Path(v).resolve(), base) for k, v in paths.items()}
 
 
 def recorded_checksum(run: str | Path) -> str | None:
