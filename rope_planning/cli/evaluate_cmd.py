@@ -5,13 +5,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
 from rope_planning.atomic_files import atomic_write_text
 from rope_planning.cli.arg_types import input_path, nonnegative_int, output_file, positive_float, positive_int
 from rope_planning.models.devices import resolve_device
-from rope_planning.learning.run_paths import dependency, run_info
+from rope_planning.learning.run_paths import dependency
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -127,17 +128,20 @@ def run_classifier(args: argparse.Namespace) -> int:
     import torch  # lazy: --help and the other commands start without torch
 
     from rope_planning.models.classifier import load_classifier
-    from rope_planning.learning.classifier_evaluation import evaluate_classifier
+    from rope_planning.learning.classifier_evaluation import evaluate_classifier, nearest_neighbour_data
     from rope_planning.models.dynamics import load_dynamics
     from rope_planning.data.dataset import load_dataset
 
     torch.set_num_threads(args.threads)
     device = resolve_device(args.device)
     data = load_dataset(args.data)
-    dynamics = load_dynamics(dependency(args.run, "dynamics", args.dynamics), data.task).to(device)
+    dynamics_run = dependency(args.run, "dynamics", args.dynamics)
+    dynamics = load_dynamics(dynamics_run, data.task).to(device)
     clf = load_classifier(args.run, data.task, dynamics).to(device)
-    free_path = args.free_data or run_info(dependency(args.run, "dynamics", args.dynamics)).get("data")
-    free = load_dataset(free_path) if free_path and Path(free_path).exists() else None
+    free_path, skipped = nearest_neighbour_data(dynamics_run, args.free_data)
+    if skipped:
+        print(skipped, file=sys.stderr)
+    free = load_dataset(free_path) if free_path else None
     return _report(evaluate_classifier(clf, dynamics, data, free, args.bootstrap,
                                        args.label_horizon, args.start_threshold), args.json)
 

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from rope_planning.cli.arg_types import input_path, output_dir, positive_int
-from rope_planning.learning.run_paths import claim_run_dir, resolve_run, run_identity
+from rope_planning.learning.run_paths import claim_run_dir, provenance, resolve_run, run_identity
 from rope_planning.models.checkpoint_files import CHECKPOINT_NAME
 from rope_planning.errors import RopePlanningError
 from rope_planning.models.config import config_to_dict, load_config, preset_names
@@ -101,7 +101,7 @@ def run_dynamics(args: argparse.Namespace) -> int:
     if _claim(args, "dynamics", data, config):
         return 0
     _, result = train_dynamics(data, config, args.out, progress=not args.quiet,
-                               sources={"data": str(args.data.resolve())}, device=device)
+                               sources=provenance(args.out, data=args.data), device=device)
     return _done("dynamics", args.out, result, started)
 
 
@@ -122,8 +122,8 @@ def run_classifier(args: argparse.Namespace) -> int:
     if _claim(args, "classifier", data, config, dynamics=dynamics.checksum):
         return 0
     _, result, stats = train_classifier(dynamics, data, config, args.out, progress=not args.quiet,
-                                        sources={"data": str(args.data.resolve()),
-                                                 "dynamics": str(resolve_run(args.dynamics))}, device=device)
+                                        sources=provenance(args.out, data=args.data,
+                                                           dynamics=resolve_run(args.dynamics)), device=device)
     print(f"labels: {stats['labelled']} transitions, {100 * stats['positive_fraction']:.1f} % reliable at "
           f"{stats['threshold']} m; {stats['train_examples']} balanced training examples")
     return _done("classifier", args.out, result, started)
@@ -148,9 +148,8 @@ def run_recovery(args: argparse.Namespace) -> int:
     if _claim(args, "recovery", data, config, dynamics=dynamics.checksum, classifier=classifier.checksum):
         return 0
     _, result, stats = train_recovery(dynamics, classifier, data, config, args.out, progress=not args.quiet,
-                                      sources={"data": str(args.data.resolve()),
-                                               "dynamics": str(resolve_run(args.dynamics)),
-                                               "classifier": str(resolve_run(args.classifier))}, device=device)
+                                      sources=provenance(args.out, data=args.data, dynamics=resolve_run(args.dynamics),
+                                                         classifier=resolve_run(args.classifier)), device=device)
     print(f"labels: {stats['states']} states, {100 * stats['stuck_fraction']:.1f} % stuck; "
           f"{stats['train_examples']} training examples, {100 * stats['positive_fraction']:.1f} % positive")
     return _done("recovery", args.out, result, started)

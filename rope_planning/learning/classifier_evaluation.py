@@ -12,6 +12,7 @@ itself, which flatters them; their AUROC does not depend on a threshold.
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -26,6 +27,7 @@ from rope_planning.learning.calibration import reliability_bins, uncalibrated_lo
 from rope_planning.learning.classifier_training import encode
 from rope_planning.learning.dynamics_evaluation import held_out, transitions
 from rope_planning.learning.metrics import auroc, binary_metrics, classification_report
+from rope_planning.learning.run_paths import recorded_path, run_info
 from rope_planning.learning.reliability_labels import LabeledTransitions, label_transitions
 from rope_planning.models.classifier import LearnedClassifier
 from rope_planning.models.fast_classifier import fast_classifier
@@ -63,6 +65,20 @@ def nearest_neighbour_scores(free: Dataset, lt: LabeledTransitions, seed: int = 
     scale = np.maximum(ref.std(0), 1e-4)
     dist, _ = cKDTree(ref / scale).query(local_inputs(free.task, lt.states, lt.actions) / scale)
     return -dist
+
+
+def nearest_neighbour_data(dynamics_run: str | Path, given: Path | None) -> tuple[Path | None, str | None]:
+    """The dynamics' training data for the nearest-neighbour baseline: `given`, else the `data` its run's
+    config.yaml records -> (folder, None), or (None, the one line saying why the baseline is skipped)."""
+    if given is not None:
+        return given, None
+    recorded = run_info(dynamics_run).get("data")
+    if not recorded:
+        return None, f"nearest-neighbour baseline skipped: the dynamics run {dynamics_run} records no training data"
+    path = recorded_path(dynamics_run, recorded)
+    if not path.is_dir():
+        return None, f"nearest-neighbour baseline skipped: the dynamics' training data {path} is not here"
+    return path, None
 
 
 def collision_scores(clf: LearnedClassifier, lt: LabeledTransitions) -> np.ndarray:
