@@ -8,9 +8,12 @@ fresh virtual environment and run the command from a directory outside the check
 2. the wheel holds every shipped file of data/models, data/scenes and data/suites under
    rope_planning/shipped/ (rope_planning/shipped_files.py), and the config presets;
 3. a fresh venv (no pip, no packages of its own) that reuses this environment's dependencies
-   through a .pth file (this environment's own rope_planning, an editable install, is not seen:
-   .pth files of a directory added that way are not run), with the wheel installed by
-   `pip --python VENV install --no-deps --no-index`;
+   through a .pth file (every site-packages folder on this interpreter's sys.path, those its own .pth
+   files add included), with the wheel installed by `pip --python VENV install --no-deps --no-index
+   --ignore-installed`: this environment's own rope_planning may be seen through the .pth file (a
+   non-editable install is a plain package in site-packages; an editable one is not seen, .pth files of
+   a folder added that way are not run), so pip must not take it for the wheel, and the venv's own
+   site-packages comes first on sys.path, so the wheel's package is the one imported (step 4 checks it);
 4. from an empty directory outside the checkout: the installed package is the one imported, its
    default models are the wheel's, `rope-planning demo --help`, `scene` and `plan` (default models,
    2 s budget) run; with --demo also `rope-planning demo --budget 3`.
@@ -76,16 +79,23 @@ def check_wheel_contents(wheel: Path) -> int:
     return len(expected)
 
 
+def dependency_folders() -> list[str]:
+    """This environment's site-packages folders, those on sys.path through .pth files included (where a
+    venv reuses another's packages that way, as this script's own venvs do)."""
+    own = [*site.getsitepackages(), sysconfig.get_path("purelib"), sysconfig.get_path("platlib")]
+    added = [p for p in sys.path if Path(p).name in ("site-packages", "dist-packages") and Path(p).is_dir()]
+    return list(dict.fromkeys(own + added))
+
+
 def make_venv(root: Path, wheel: Path) -> Path:
     """A venv without packages of its own that sees this environment's site-packages; returns its python."""
     _run([sys.executable, "-m", "venv", "--without-pip", str(root)], REPO)
     python = root / "bin" / "python"
     purelib = Path(subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
                                   capture_output=True, text=True, check=True).stdout.strip())
-    parents = dict.fromkeys([*site.getsitepackages(), sysconfig.get_path("purelib"), sysconfig.get_path("platlib")])
-    (purelib / "_rope_planning_parent_env.pth").write_text("".join(f"{p}\n" for p in parents))
-    _run([sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps", "--no-index", "-q",
-          str(wheel)], REPO)
+    (purelib / "_rope_planning_parent_env.pth").write_text("".join(f"{p}\n" for p in dependency_folders()))
+    _run([sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps", "--no-index",
+          "--ignore-installed", "-q", str(wheel)], REPO)
     return python
 
 

@@ -50,3 +50,23 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
                           capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "the installed wheel works outside the checkout" in proc.stdout
+
+
+@pytest.mark.slow
+def test_check_install_passes_when_run_from_a_non_editable_install(tmp_path):
+    """Run by the python of a venv holding the wheel as a plain package (what `pip install .` gives),
+    check_install builds and checks its own wheel: pip installs it although a rope_planning of the same
+    version is seen through the reused site-packages, and the new venv imports its own copy (issue 22 item 5)."""
+    sys.path.insert(0, str(REPO / "scripts"))
+    try:
+        import check_install
+    finally:
+        sys.path.remove(str(REPO / "scripts"))
+    python = check_install.make_venv(tmp_path / "installed", check_install.build_wheel(tmp_path / "dist", False))
+    where = subprocess.run([str(python), "-c", "import rope_planning; print(rope_planning.__file__)"],
+                           capture_output=True, text=True, cwd=tmp_path, check=True).stdout.strip()
+    assert Path(where).is_relative_to(tmp_path / "installed")  # a non-editable install runs the script
+    proc = subprocess.run([str(python), str(REPO / "scripts" / "check_install.py"), "--no-build-isolation",
+                           "--workdir", str(tmp_path / "check")], capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "FAILED" not in proc.stderr and proc.stdout.endswith("the installed wheel works outside the checkout\n")
