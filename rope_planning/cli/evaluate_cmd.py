@@ -48,6 +48,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--seed", type=int, default=0, help="seed of the state draw and of the sampled actions")
     r.add_argument("--no-model-based", action="store_true",
                    help="skip the dynamics + classifier chooser baseline (32x32 predictions per state)")
+    r.add_argument("--quiet", action="store_true", help="no progress bars (they go to stderr)")
     r.set_defaults(func=run_recovery)
 
     for k in (d, c, r):
@@ -161,5 +162,5 @@ def run_recovery(args: argparse.Namespace) -> int:
     dynamics = load_dynamics(dependency(args.run, "dynamics", args.dynamics), data.task).to(device)
     clf = load_classifier(dependency(args.run, "classifier", args.classifier), data.task, dynamics).to(device)
     model = load_recovery(args.run, data.task).to(device)
-    return _report(evaluate_recovery(model, dynamics, clf, data, args.states, args.seed, not args.no_model_based),
-                   args.json)
+    return _report(evaluate_recovery(model, dynamics, clf, data, args.states, args.seed, not args.no_model_based,
+                                     progress=not args.quiet), args.json)

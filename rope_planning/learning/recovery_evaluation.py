@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from rope_planning.learning.paired_tests import bootstrap_rate_ci, bootstrap_ratio_ci, discordant, mcnemar_exact
 from rope_planning.learning.recovery_labels import WorldCache, true_recovery_probability
@@ -52,12 +53,13 @@ class RecoveryLabeller:
 class EscapeOptions:
     """`seed`: state i's random streams are drawn from (seed, i); `n`: candidate actions per state and sampled
     actions per label; `stuck_threshold`: a next state whose recovery probability exceeds it escaped;
-    `choosers`: of CHOOSERS + DIAGNOSTICS."""
+    `choosers`: of CHOOSERS + DIAGNOSTICS; `progress`: a bar per evaluated state (stderr)."""
 
     seed: int = 0
     n: int = 32
     stuck_threshold: float = 0.0
     choosers: tuple[str, ...] = CHOOSERS
+    progress: bool = False
 
 
 def _model_based_choice(label: RecoveryLabeller, state: np.ndarray, candidates: np.ndarray, obstacles: list[Any],
@@ -84,7 +86,9 @@ def escape_outcomes(model: Any, dynamics: Any, classifier: Any, task: Task, stat
     worlds = label.worlds
     envs: dict[int, RopeEnv] = {}
     out: dict[str, list[bool]] = {c: [] for c in choosers}
-    for i, (state, scene) in enumerate(zip(np.asarray(states, dtype=float), scenes)):
+    bar = tqdm(zip(np.asarray(states, dtype=float), scenes), total=len(scenes), desc="recovery: simulated escapes",
+               unit="state", disable=not o.progress, leave=False)
+    for i, (state, scene) in enumerate(bar):
         obs, world = scene.obstacles, worlds(scene.obstacles)
         candidates = sample_valid_actions(task, state, np.random.default_rng([seed, i, 0]), n, world)
         actions = {}

@@ -143,31 +143,30 @@ def train_recovery(dynamics: Any, classifier: Any, data: Dataset, config: Recove
 
 
 def held_out_stuck_states(model: LearnedRecovery, dynamics: Any, classifier: Any, data: Dataset,
-                          max_states: int = 100, seed: int = 0
+                          max_states: int = 100, seed: int = 0, progress: bool = False
                           ) -> tuple[RecoveryExamples, np.ndarray, Dataset, bool]:
     """Label the trajectories of `data` the model did not train on; returns (stuck-state examples,
     indices of `max_states` of them drawn with `seed`, those trajectories, whether `data` was the
     training set). Depends on the model only through its config and validation split."""
     data_eval, was_training = held_out(model, data)
     ex = recovery_examples(dynamics, classifier, data_eval, model.config.n_samples, seed + 1,
-                           model.config.stuck_threshold)
+                           model.config.stuck_threshold, progress=progress)
     order = np.random.default_rng(seed).permutation(len(ex))[:max_states]
     return ex, order, data_eval, was_training
 
 
 def evaluate_recovery(model: LearnedRecovery, dynamics: Any, classifier: Any, data: Dataset,
-                      max_states: int = 100, seed: int = 0, model_based: bool = True,
-                      stuck: tuple[RecoveryExamples, np.ndarray, Dataset, bool] | None = None
+                      max_states: int = 100, seed: int = 0, model_based: bool = True, progress: bool = False
                       ) -> dict[str, Any]:
     """On held-out stuck states: fraction escaped (true next state not stuck) in one simulated action
     chosen by the network (best of `n_samples` valid actions), by one random valid action and, with
     `model_based`, by the dynamics + classifier alone; bootstrap CIs, ratios and exact one-sided
-    McNemar p-values against random (see `recovery_evaluation`). `stuck`: a precomputed
-    `held_out_stuck_states` result."""
-    ex, order, data_eval, was_training = stuck or held_out_stuck_states(model, dynamics, classifier, data,
-                                                                        max_states, seed)
+    McNemar p-values against random (see `recovery_evaluation`). `progress`: bars (stderr) while labelling
+    and simulating."""
+    ex, order, data_eval, was_training = held_out_stuck_states(model, dynamics, classifier, data, max_states, seed,
+                                                               progress)
     choosers = CHOOSERS if model_based else ("network", "random")
-    options = EscapeOptions(seed, model.config.n_samples, model.config.stuck_threshold, choosers)
+    options = EscapeOptions(seed, model.config.n_samples, model.config.stuck_threshold, choosers, progress)
     figures, _ = timed_escape_figures(model, dynamics, classifier, model.task, ex.states[order],
                                       [data_eval.scenes[t] for t in ex.trajectory[order]], options)
     pred = model.recovery_probability(ex.states, ex.actions, ex.obstacles) if len(ex) else np.zeros(0)
