@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from rope_planning.atomic_files import atomic_write_text
 from rope_planning.errors import RopePlanningError
+from rope_planning.learning.run_paths import provenance
 from rope_planning.models.config import TrainConfig
 
 LossFn = Callable[[np.ndarray], torch.Tensor]
@@ -128,10 +129,16 @@ def evaluate_loss(loss_fn: LossFn, n: int, chunk: int) -> float:
     return total / max(n, 1)
 
 
+PROVENANCE_PATHS = ("data", "dynamics", "classifier")
+
+
 def prepare_run_dir(out: str | Path, config: dict[str, Any], info: dict[str, Any]) -> Path:
-    """Create the run directory with `config.yaml` (resolved config + provenance); clears an old log."""
+    """Create the run directory with `config.yaml` (resolved config + provenance); clears an old log.
+    Absolute paths among the provenance (`PROVENANCE_PATHS`) are recorded relative to the run folder."""
     run = Path(out)
     run.mkdir(parents=True, exist_ok=True)
+    absolute = {k: v for k in PROVENANCE_PATHS if isinstance(v := info.get(k), str) and Path(v).is_absolute()}
+    info = {**info, **provenance(run, **absolute)}
     atomic_write_text(run / "config.yaml", yaml.safe_dump({"config": config, **info}, sort_keys=False))
     (run / "metrics.jsonl").unlink(missing_ok=True)
     return run
