@@ -7,7 +7,9 @@ Every step is a `rope-planning` command, printed before it runs, so the run can 
 hand. Datasets and full run directories go to `--work` (default runs/models/<task>); the chosen
 runs are copied to data/models/<task>/ (dynamics, full_dynamics, classifier, recovery) with
 `figures.json` (dataset sizes, wall-clock time of every step, every evaluation figure) and
-`figures.md` (the same as the tables of docs/models.md).
+`figures.md` (the same as the tables of docs/models.md). No absolute path is recorded: each run's config.yaml
+names its data and the runs it was trained against relative to its own folder (and by checksum, which is how a
+shipped run finds its siblings), figures.json's paths are relative to `--work`.
 Collection resumes, so an interrupted build can be restarted with the same command.
 """
 
@@ -35,6 +37,18 @@ def rope_planning(*args: str) -> float:
     started = time.perf_counter()
     subprocess.run([sys.executable, "-m", "rope_planning.cli.main", *args], check=True, cwd=REPO)
     return round(time.perf_counter() - started, 1)
+
+
+def relative_to_build(value: object, work: Path) -> object:
+    """`value` (JSON) with every path string inside the build folder `work` made relative to it, so that the
+    shipped figures record no absolute path of the building machine."""
+    if isinstance(value, dict):
+        return {k: relative_to_build(v, work) for k, v in value.items()}
+    if isinstance(value, list):
+        return [relative_to_build(v, work) for v in value]
+    if isinstance(value, str) and Path(value).is_absolute() and Path(value).is_relative_to(work):
+        return str(Path(value).relative_to(work))
+    return value
 
 
 def choose_classifier(figures: dict[str, dict]) -> str:
@@ -192,7 +206,7 @@ def main() -> int:
         seeds_md, seeds_json = seeds / "recovery_seeds.md", seeds / "recovery_seeds.json"
         summary["recovery_seeds_md"] = seeds_md.read_text() if seeds_md.exists() else ""
         if seeds_json.exists():
-            summary["figures"]["recovery_seeds"] = json.loads(seeds_json.read_text())
+            summary["figures"]["recovery_seeds"] = relative_to_build(json.loads(seeds_json.read_text()), work)
         atomic_write_text(out / "figures.json", json.dumps(summary, indent=1, default=float) + "\n")
         atomic_write_text(out / "figures.md", markdown_summary(summary))
         print(markdown_summary(summary))
@@ -238,7 +252,8 @@ def main() -> int:
     train("recovery", "recovery", clut, "--dynamics", str(runs / "dynamics"), "--classifier", str(runs / chosen))
     figures["recovery"] = evaluate("recovery", "recovery", clut_test)
     if not args.skip_recovery_seeds:
-        figures["recovery_seeds"] = recovery_seeds(args, runs, work / "recovery_seeds", clut, clut_test, seconds)
+        figures["recovery_seeds"] = relative_to_build(
+            recovery_seeds(args, runs, work / "recovery_seeds", clut, clut_test, seconds), work)
 
     ship = {"dynamics": "dynamics", "full_dynamics": "full_dynamics", "classifier": chosen, "recovery": "recovery"}
     for target, source in ship.items():

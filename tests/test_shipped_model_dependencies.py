@@ -94,3 +94,19 @@ def test_evaluate_recovery_shows_progress_on_stderr_and_quiet_hides_it(datasets,
     assert main(["evaluate", "recovery", run, "--data", str(datasets / "clut"), "--states", "2",
                  "--no-model-based", "--quiet"]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_build_models_records_paths_relative_to_the_build_folder(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "scripts" / "build_models.py"
+    spec = importlib.util.spec_from_file_location("build_models", script)
+    build_models = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(build_models)
+    work = tmp_path / "work"
+    seeds = {"dynamics": str(work / "runs" / "dynamics"), "rows": [{"heldout": str(work / "heldout_cluttered")}],
+             "other": "/opt/elsewhere", "states": 200}
+    assert build_models.relative_to_build(seeds, work) == {
+        "dynamics": "runs/dynamics", "rows": [{"heldout": "heldout_cluttered"}], "other": "/opt/elsewhere",
+        "states": 200}
