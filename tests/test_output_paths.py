@@ -29,21 +29,22 @@ CLASH = "writing it would destroy what the command reads: choose another output 
 def scene_file(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("outputs") / "s.json"
     generate_scene(make_task("dragging"), "cluttered", 0).save(path)
+    generate_scene(make_task("dragging"), "cluttered", 0).save(path.with_suffix(".html"))  # an --html that clashes
     return path
 
 
 @pytest.mark.parametrize("argv, flags", [
-    (["view", "--scene", "{s}", "--html", "{s}"], ("--html", "--scene")),
-    (["view", "--scene", "{s}", "--html", "{d}/../{d.name}/{s.name}"], ("--html", "--scene")),
+    (["view", "--scene", "{h}", "--html", "{h}"], ("--html", "--scene")),
+    (["view", "--scene", "{h}", "--html", "{d}/../{d.name}/{h.name}"], ("--html", "--scene")),
     (["plan", "--scene", "{s}", "--record", "{s}"], ("--record", "--scene")),
-    (["plan", "--scene", "{s}", "--html", "{s}"], ("--html", "--scene")),
+    (["plan", "--scene", "{h}", "--html", "{h}"], ("--html", "--scene")),
     (["benchmark", "--task", "dragging", "--suite", "{d}", "--methods", "no-classifier", "--out", "{d}"],
      ("--out", "--suite")),
     (["train", "dynamics", "--data", "{d}", "--out", "{d}"], ("--out", "--data")),
 ])
 def test_an_output_equal_to_an_input_is_refused_before_any_work(argv, flags, scene_file, capsys):
     before = scene_file.read_bytes()
-    names = {"s": scene_file, "d": scene_file.parent}
+    names = {"s": scene_file, "h": scene_file.with_suffix(".html"), "d": scene_file.parent}
     code = main([a.format(**names) for a in argv])
     err = capsys.readouterr().err
     assert code == 1 and err.count("\n") == 1 and CLASH in err
@@ -52,10 +53,11 @@ def test_an_output_equal_to_an_input_is_refused_before_any_work(argv, flags, sce
 
 
 def test_two_outputs_on_one_path_are_refused(scene_file, tmp_path, capsys):
-    out = tmp_path / "x.json"
+    out = tmp_path / "x.xml"
     assert main(["scene", "--task", "dragging", "--out", str(out), "--mjcf", str(out)]) == 1
     err = capsys.readouterr().err
     assert f"--mjcf {out} is also written as --out; one would replace the other" in err and not out.exists()
+    out = out.with_suffix(".csv")
     assert main(["report", str(tmp_path), "--csv", str(out), "--scene-csv", str(out)]) == 1
 
 

@@ -8,9 +8,11 @@ Each raises `argparse.ArgumentTypeError`, which the CLI prints as one line
   comparison with it is False, so a later ``x <= 0`` check would let it through);
 - paths: `input_file` (an existing regular file, optionally capped in size), `input_path` (a file or
   folder read, checked by the command), `output_file` (not a folder; its nearest existing parent is a
-  writable folder), `output_dir`. They return `InputPath` / `OutputPath`, so that after parsing
-  `outputs_apart_from_inputs` can refuse an output that is one of the command's inputs (or an existing
-  file inside an input folder): `view --scene s.json --html s.json` would replace the scene;
+  writable folder), `output_file_of(".png", ".svg")` (the same, ending in one of these), `output_dir`.
+  They return `InputPath` / `OutputPath`, so that after parsing `outputs_apart_from_inputs` can refuse an
+  output that is one of the command's inputs (or an existing file inside an input folder): `view --scene
+  s.json --html s.json` would replace the scene; and `output_folders_exist` refuses an output whose folder
+  does not exist, in a command given `add_mkdir` (its `--mkdir` creates the folder instead);
 - names: `task_name` (a registered task), `host` (an address to listen on).
 """
 
@@ -118,6 +120,47 @@ def output_file(text: str) -> Path:
     except OSError as e:
         raise argparse.ArgumentTypeError(f"cannot write {text}: {e.strerror} ({parent})") from None
     return OutputPath(text)
+
+
+def output_file_of(*suffixes: str) -> Callable[[str], Path]:
+    """A type for an `output_file` whose name ends in one of `suffixes` (".png"; any case), so that a wrong
+    extension is refused before any computing (`report --plot x.jpg`)."""
+    allowed = suffixes[0] if len(suffixes) == 1 else ", ".join(suffixes[:-1]) + " or " + suffixes[-1]
+
+    def check(text: str) -> Path:
+        if not text.lower().endswith(tuple(s.lower() for s in suffixes)):
+            raise argparse.ArgumentTypeError(f"must end in {allowed}, got {text!r}")
+        return output_file(text)
+
+    check.__name__ = "output_file"
+    return check
+
+
+def add_mkdir(parser: argparse.ArgumentParser) -> None:
+    """Give a command that writes files `--mkdir`: without it, an output whose folder does not exist is
+    refused before any work (`output_folders_exist`)."""
+    parser.add_argument("--mkdir", action="store_true",
+                        help="create the missing folders of the outputs named (without it a missing folder is "
+                             "an error, so that a typo in a path does not write somewhere unexpected)")
+
+
+def output_folders_exist(args: argparse.Namespace, parser: argparse.ArgumentParser) -> str | None:
+    """In a command given `add_mkdir`: one line naming the first output (file or folder) whose folder does not
+    exist, or None when all exist; with `--mkdir` the missing folders are created instead. Commands without
+    `--mkdir` (benchmark, collect, train: their `--out` run folders are created by design) are not checked."""
+    if not hasattr(args, "mkdir"):
+        return None
+    flags = {a.dest: _flag(a) for a in parser._actions}
+    for key, value in vars(args).items():
+        for out in _paths(value, OutputPath):
+            folder = out.absolute().parent
+            if folder.exists():
+                continue
+            if not args.mkdir:
+                return (f"{flags.get(key, key)} {out}: folder {out.parent} does not exist; create it, or give "
+                        "--mkdir to have it created")
+            folder.mkdir(parents=True, exist_ok=True)
+    return None
 
 
 def task_name(text: str) -> str:

@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 
 from rope_planning.cli import plan_cmd
-from rope_planning.cli.arg_types import input_path, output_dir
+from rope_planning.cli.arg_types import add_mkdir, input_path, output_dir
 from rope_planning.cli.plan_cmd import add_planner_options, plan_scene, planner_config
 from rope_planning.planning.methods import make_method
 from rope_planning.scenes import Scene
@@ -30,6 +30,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "installed wheel.")
     p.add_argument("--out", type=output_dir, default=Path("demo_out"),
                    help="output directory, relative to the working directory (default: demo_out/)")
+    add_mkdir(p)
     p.add_argument("--tasks", nargs="+", choices=DEMO_TASKS, default=list(DEMO_TASKS), help="tasks to run")
     p.add_argument("--models-root", type=input_path,
                    help="directory holding one models directory per task (default: the shipped models, "

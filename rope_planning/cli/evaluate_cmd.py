@@ -10,7 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from rope_planning.atomic_files import atomic_write_text
-from rope_planning.cli.arg_types import input_path, nonnegative_int, output_file, positive_float, positive_int
+from rope_planning.cli.arg_types import (add_mkdir, input_path, nonnegative_int, output_file_of, positive_float,
+                                         positive_int)
 from rope_planning.models.devices import resolve_device
 from rope_planning.learning.run_paths import dependency
 
@@ -54,7 +55,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     for k in (d, c, r):
         k.add_argument("run", type=input_path, help="run directory or checkpoint")
         k.add_argument("--data", required=True, type=input_path, help="dataset directory")
-        k.add_argument("--json", type=output_file, help="also write the figures to this JSON file")
+        k.add_argument("--json", type=output_file_of(".json"), help="also write the figures to this JSON file")
+        add_mkdir(k)
         k.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads (default 1)")
         k.add_argument("--device", default="cpu", help="torch device: cpu, cuda or cuda:N (default cpu)")
 

@@ -17,7 +17,7 @@ import sys
 import traceback
 from typing import NoReturn
 
-from rope_planning.cli.arg_types import outputs_apart_from_inputs
+from rope_planning.cli.arg_types import output_folders_exist, outputs_apart_from_inputs
 from rope_planning.cli.termination import Terminated, sigterm_stops
 from rope_planning.cli.error_advice import cli_message
 from rope_planning.errors import RopePlanningError
@@ -156,6 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(message)s")
         clash = outputs_apart_from_inputs(args, command_parser(parser, args))
+        clash = clash or (getattr(args, "func", None) and output_folders_exist(args, command_parser(parser, args)))
         if not getattr(args, "func", None):
             parser.print_help()
             code = 2

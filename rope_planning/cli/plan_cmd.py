@@ -11,8 +11,9 @@ import numpy as np
 
 from rope_planning.atomic_files import atomic_write_text
 from rope_planning.cli.arg_types import (
+    add_mkdir,
     nonnegative_int,
-    output_file,
+    output_file_of,
     positive_float,
     positive_int,
     task_name,
@@ -77,8 +78,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "`train --out DIR/<name>`; any may be absent if the method does not use it), or DIR/<name>"
                         ".safetensors, or shipped models by name (dragging, dual); default: the shipped models of "
                         "the scene's task")
-    p.add_argument("--record", type=output_file, help="write the trial record (JSON) here")
-    p.add_argument("--html", type=output_file, help="write a self-contained meshcat HTML replay here")
+    p.add_argument("--record", type=output_file_of(".json"), help="write the trial record (JSON) here")
+    p.add_argument("--html", type=output_file_of(".html"), help="write a self-contained meshcat HTML replay here")
+    add_mkdir(p)
     add_planner_options(p, budget=180.0)
     p.set_defaults(func=run)
 

@@ -20,7 +20,7 @@ from rope_planning.benchmark.report import (
 from rope_planning.benchmark.report_model import BenchmarkReport
 from rope_planning.benchmark.scene_table import unsolved_scenes, write_scene_csv
 from rope_planning.benchmark.time_to_success import plot_time_to_success
-from rope_planning.cli.arg_types import input_path, output_file, positive_float
+from rope_planning.cli.arg_types import add_mkdir, input_path, output_file, output_file_of, positive_float
 from rope_planning.errors import RopePlanningError
 
 
@@ -38,17 +38,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "Several runs (the same suite at different --budget) also give a success-versus-budget table.",
     )
     p.add_argument("runs", nargs="+", type=input_path, help="benchmark --out folder(s) (or trials .jsonl files)")
-    p.add_argument("--json", type=output_file, help="also write the full report as JSON here")
-    p.add_argument("--plot", type=output_file, help="success-versus-threshold plot (.png, .svg or .pdf); one run only")
-    p.add_argument("--trend-plot", type=output_file,
+    p.add_argument("--json", type=output_file_of(".json"), help="also write the full report as JSON here")
+    p.add_argument("--plot", type=output_file_of(".png", ".svg", ".pdf"),
+                   help="success-versus-threshold plot (.png, .svg or .pdf); one run only")
+    p.add_argument("--trend-plot", type=output_file_of(".png", ".svg", ".pdf"),
                    help="success-versus-budget plot of several runs (.png, .svg, .pdf)")
-    p.add_argument("--html", type=output_file,
+    p.add_argument("--html", type=output_file_of(".html"),
                    help="one self-contained page: tables, plot and a replay of every trial (re-simulated from the "
                         "recorded actions); one run only")
-    p.add_argument("--csv", type=output_file, help="one row per trial (distances m, times s); one run only")
-    p.add_argument("--scene-csv", type=output_file,
+    p.add_argument("--csv", type=output_file_of(".csv"), help="one row per trial (distances m, times s); one run only")
+    p.add_argument("--scene-csv", type=output_file_of(".csv"),
                    help="one row per scene: success, final distance and time of every method; one run only")
-    p.add_argument("--time-plot", type=output_file,
+    p.add_argument("--time-plot", type=output_file_of(".png", ".svg", ".pdf"),
                    help="time-to-success CDF per method (.png, .svg or .pdf); one run only")
     p.add_argument("--ompl-log", type=output_file,
                    help="OMPL benchmark log (for ompl_benchmark_statistics.py and Planner Arena); one run only")
@@ -59,6 +60,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--threshold", type=positive_float, default=SUCCESS_THRESHOLD, metavar="METRES",
         help=f"success distance in m (default {SUCCESS_THRESHOLD:g}, the tasks' goal tolerance)"
     )
+    add_mkdir(p)
     p.set_defaults(func=run)
 
 

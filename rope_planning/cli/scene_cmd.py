@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from rope_planning.atomic_files import atomic_write_text
-from rope_planning.cli.arg_types import nonnegative_int, output_file, task_name
+from rope_planning.cli.arg_types import add_mkdir, nonnegative_int, output_file, output_file_of, task_name
 from rope_planning.scenes import SCENE_KINDS, generate_scene
 from rope_planning.sim.mjcf_builder import export_mjcf
 from rope_planning.tasks import make_task, task_names
@@ -21,7 +21,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=nonnegative_int, default=0,
                    help="scene seed: the same task, kind and seed always give the same scene")
     p.add_argument("--out", required=True, type=output_file, help="scene JSON file to write")
-    p.add_argument("--mjcf", type=output_file, help="also write the scene's MuJoCo model (MJCF) here")
+    p.add_argument("--mjcf", type=output_file_of(".xml"), help="also write the scene's MuJoCo model (MJCF) here")
+    add_mkdir(p)
     p.set_defaults(func=run)
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from rope_planning.atomic_files import atomic_write_text
-from rope_planning.cli.arg_types import host, input_path, output_file, positive_float
+from rope_planning.cli.arg_types import add_mkdir, host, input_path, output_file_of, positive_float
 from rope_planning.cli.scene_input import load_scene, scene_file
 from rope_planning.errors import RopePlanningError
 from rope_planning.scenes import Scene
@@ -31,7 +31,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "dragging_quick/scene_000 (rope-planning shipped lists them)")
     p.add_argument("--trajectory", type=int, default=0, metavar="I",
                    help="trajectory index in DIR (default 0)")
-    p.add_argument("--html", type=output_file, metavar="OUT.html", help="write a self-contained HTML page here")
+    p.add_argument("--html", type=output_file_of(".html"), metavar="OUT.html",
+                   help="write a self-contained HTML page here")
+    add_mkdir(p)
     p.add_argument("--fps", type=positive_float, default=4.0, help="animation speed, states per second (default 4)")
     p.add_argument("--host", type=host, default="127.0.0.1",
                    help="live view: the address its web server listens on (default 127.0.0.1, reachable from "
@@ -73,7 +75,6 @@ def run(args: argparse.Namespace) -> int:
     source = ({"file": Path(args.scene).name} if args.scene is not None
               else {"dataset": f"{Path(args.dataset).name}, trajectory {args.trajectory}"})
     html = scene_html(task, scene, states, fps=args.fps, info=source)
-    args.html.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.html, html)
     print(f"wrote {args.html} ({len(html) / 1e6:.1f} MB): {what}")
     return 0
