@@ -1,7 +1,7 @@
-"""The README's Guide runs as written: its bash block, command by command, in a fresh folder.
+"""The README's Guide runs as written: its "Try it small" block, command by command, exactly as
+written, in a fresh folder; and that block is the Guide's main block with only the sizes shrunk.
 
-The commands are taken from README.md itself; only sizes are shrunk, by regular expressions on
-flags, so that what runs is the Guide's text (SIZES below is the whole substitution):
+The shrink is a list of regular expressions on flags (SIZES below is the whole substitution):
 
     --trajectories N -> 6, --workers N -> 1 (in-process), train ... + train.max_epochs=1,
     plan / benchmark + --budget 4 (seconds), benchmark + --max-scenes 1.
@@ -32,12 +32,22 @@ SIZES: list[tuple[str, str]] = [
 OUTPUT_FLAGS = ("--out", "--mjcf", "--html", "--json", "--record", "--plot", "--csv")
 
 
+def _commands(text: str, where: str) -> list[str]:
+    block = re.search(r"```bash\n(.*?)```", text, re.S)
+    assert block, f"{where} has no ```bash block"
+    return [line.strip() for line in block.group(1).splitlines() if line.strip() and not line.startswith("#")]
+
+
 def guide_commands(readme: str) -> list[str]:
     """The command lines of the first ```bash block of the README's '## Guide' section."""
+    return _commands(readme.split("\n## Guide\n", 1)[1].split("\n## ", 1)[0], "the Guide")
+
+
+def small_commands(readme: str) -> list[str]:
+    """The command lines of the ```bash block of the Guide's '### Try it small' part."""
     section = readme.split("\n## Guide\n", 1)[1].split("\n## ", 1)[0]
-    block = re.search(r"```bash\n(.*?)```", section, re.S)
-    assert block, "the Guide has no ```bash block"
-    return [line.strip() for line in block.group(1).splitlines() if line.strip() and not line.startswith("#")]
+    assert "\n### Try it small\n" in section, "the Guide has no '### Try it small' part"
+    return _commands(section.split("\n### Try it small\n", 1)[1], "Try it small")
 
 
 def shrink(commands: list[str]) -> list[str]:
@@ -59,8 +69,16 @@ def test_guide_commands_parse():
     assert verbs.index("collect") < verbs.index("train") < verbs.index("plan") < verbs.index("report")
 
 
-def test_guide_runs_top_to_bottom(tmp_path, monkeypatch, capsys):
-    commands = shrink(guide_commands((REPO / "README.md").read_text()))
+def test_try_it_small_is_the_guide_with_only_its_sizes_shrunk():
+    readme = (REPO / "README.md").read_text()
+    assert small_commands(readme) == shrink(guide_commands(readme))
+    knobs = "`--trajectories 6` (data),\n`train.max_epochs=1` (training), `--budget 4`"
+    assert readme.count(knobs) == 1
+
+
+def test_try_it_small_runs_top_to_bottom(tmp_path, monkeypatch, capsys):
+    """The "Try it small" block, each command exactly as the README writes it."""
+    commands = small_commands((REPO / "README.md").read_text())
     (tmp_path / "data").symlink_to(REPO / "data")
     monkeypatch.chdir(tmp_path)
     for command in commands:
