@@ -15,7 +15,7 @@ import numpy as np
 
 from rope_planning.benchmark.plan_fidelity import TrialFidelity, summarize_fidelity, trial_fidelity
 from rope_planning.benchmark.report_model import (BenchmarkReport, MethodSummary, RunHeader, SceneTable, SuccessCurve,
-                                                  SuccessTimes)
+                                                  SuccessTimes, won_lost_header)
 from rope_planning.atomic_files import atomic_save
 from rope_planning.benchmark.runner import RUN_MANIFEST, TRIALS_FILE, own_trials
 from rope_planning.benchmark.scene_table import scene_table
@@ -229,7 +229,7 @@ def markdown_table(report: dict[str, Any]) -> str:
         "drops",
     ]
     if base:
-        head += [f"vs {base}: won/lost", "McNemar p", "Wilcoxon p"]
+        head += [won_lost_header(base), "McNemar p", "Wilcoxon p"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for s in report["methods"]:
         row = [

@@ -1,6 +1,7 @@
 """The benchmark report as a typed object: `BenchmarkReport` (what `report` prints and `--json` writes)
 with its run header (`RunHeader`, read from run.json). `to_dict` is the JSON view, the keys
-report.json has always had; `from_dict` reads it back."""
+report.json has always had (and, per comparison, `method_won` / `method_lost`: the won/lost column from the
+row method's side, `won_lost_header`); `from_dict` reads it back."""
 
 from __future__ import annotations
 
@@ -11,6 +12,12 @@ from typing import Any
 
 from rope_planning.benchmark.plan_fidelity import MethodFidelity
 from rope_planning.benchmark.statistics import PairedComparison
+
+
+def won_lost_header(baseline: str) -> str:
+    """The paired-success column's header, naming its side: won = scenes the row's method solved and `baseline`
+    did not, lost = the other way round (the same side in docs/results.md)."""
+    return f"won/lost (method vs {baseline})"
 
 
 @dataclass
@@ -99,15 +106,20 @@ class BenchmarkReport:
     duplicates_dropped: int = 0
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON view (report.json): every field, nested dataclasses as dicts, in field order."""
-        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        """The JSON view (report.json): every field, nested dataclasses as dicts, in field order; each comparison
+        also names its won/lost side (`method_won`: scenes only the method solved, `method_lost`: only the baseline)."""
+        d = {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        for c in d["comparisons"]:
+            c.update(method_won=c["only_method"], method_lost=c["only_baseline"])
+        return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> BenchmarkReport:
         return cls(
             threshold_m=d["threshold_m"], baseline=d["baseline"],
             methods=[MethodSummary(**m) for m in d["methods"]],
-            comparisons=[PairedComparison(**c) for c in d["comparisons"]],
+            comparisons=[PairedComparison(**{k: v for k, v in c.items() if k not in _SIDE_KEYS})
+                         for c in d["comparisons"]],
             curve=SuccessCurve(**d["curve"]),
             fidelity=[MethodFidelity(**f) for f in d["fidelity"]],
             time_to_success={m: SuccessTimes(**t) for m, t in d["time_to_success"].items()},
@@ -115,6 +127,9 @@ class BenchmarkReport:
             run=None if d.get("run") is None else RunHeader(**d["run"]),
             incomplete=dict(d.get("incomplete") or {}), duplicates_dropped=int(d.get("duplicates_dropped", 0)),
         )
+
+
+_SIDE_KEYS = ("method_won", "method_lost")  # to_dict's won/lost from the method's side (only_method/only_baseline)
 
 
 def _plain(value: Any) -> Any:

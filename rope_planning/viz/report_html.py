@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from rope_planning.benchmark.plan_fidelity import FIDELITY_HEAD, MISSING, fidelity_rows
+from rope_planning.benchmark.report_model import won_lost_header
 from rope_planning.viz.html_export import build_scene, draw_plan
 from rope_planning.viz.page_panels import PANEL_CSS, SCENE_LEGEND, legend_html
 from rope_planning.viz.script_json import script_json
@@ -56,7 +57,7 @@ def methods_table(report: dict[str, Any]) -> str:
     comps = {c["method"]: c for c in report["comparisons"]}
     base = report["baseline"]
     head = ["method", "n", "success", "95 % CI", "median final dist (m)", "mean time (s)", "attempts",
-            "recoveries", "drops"] + ([f"vs {base}: won/lost", "McNemar p", "Wilcoxon p"] if base else [])
+            "recoveries", "drops"] + ([won_lost_header(base), "McNemar p", "Wilcoxon p"] if base else [])
     rows = []
     for s in report["methods"]:
         row = [html.escape(s["method"]), str(s["n"]), f"{100 * s['success_rate']:.0f} %",
