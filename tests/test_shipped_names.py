@@ -108,4 +108,14 @@ def test_shipped_lists_each_shipped_thing_on_one_line(elsewhere, capsys):
     assert {("demo_dragging", "scene"), ("demo_dual", "scene"), ("dragging_quick", "suite"),
             ("dragging", "models"), ("dual", "models")} <= kinds
     assert lines[-1] == ("names are taken by scene: plan/view --scene; suite: benchmark --suite; "
-                         "models: plan/benchmark --models")
+                         "models: plan/benchmark --models, evaluate RUN (NAME/dynamics ...)")
+
+
+def test_evaluate_takes_a_shipped_run_by_name(elsewhere):
+    args = build_parser().parse_args(["evaluate", "recovery", "dragging/recovery", "--data", "d",
+                                      "--dynamics", "dragging/dynamics", "--classifier", "dual/classifier"])
+    assert (args.run, args.dynamics, args.classifier) == (
+        shipped_path("models", "dragging", "recovery"), shipped_path("models", "dragging", "dynamics"),
+        shipped_path("models", "dual", "classifier"))
+    args = build_parser().parse_args(["evaluate", "dynamics", "no_such_run", "--data", "d"])
+    assert str(args.run) == "no_such_run"  # not a name either: the command reports the missing run itself

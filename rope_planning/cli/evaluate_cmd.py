@@ -12,6 +12,7 @@ from typing import Any
 from rope_planning.atomic_files import atomic_write_text
 from rope_planning.cli.arg_types import (add_mkdir, input_path, nonnegative_int, output_file_of, positive_float,
                                          positive_int)
+from rope_planning.cli.scene_input import run_path
 from rope_planning.models.devices import resolve_device
 from rope_planning.learning.run_paths import dependency
 
@@ -30,7 +31,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     c = kinds.add_parser("classifier", help="accuracy, balanced accuracy, precision/recall, AUROC, ECE, "
                                             "baselines, cost per query")
-    c.add_argument("--dynamics", type=input_path, help="dynamics run (default: the one it was trained with)")
+    c.add_argument("--dynamics", type=run_path, help="dynamics run (default: the one it was trained with)")
     c.add_argument("--free-data", type=input_path,
                    help="the dynamics' training data, for the nearest-neighbour baseline (default: recorded)")
     c.add_argument("--bootstrap", type=nonnegative_int, default=1000,
@@ -43,8 +44,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     r = kinds.add_parser("recovery", help="escape rate of the network's action vs a random valid action and "
                                           "a model-based choice: bootstrap CIs, exact McNemar p")
-    r.add_argument("--dynamics", type=input_path, help="dynamics run (default: the one it was trained with)")
-    r.add_argument("--classifier", type=input_path, help="classifier run (default: the one it was trained with)")
+    r.add_argument("--dynamics", type=run_path, help="dynamics run (default: the one it was trained with)")
+    r.add_argument("--classifier", type=run_path, help="classifier run (default: the one it was trained with)")
     r.add_argument("--states", type=positive_int, default=100, help="held-out stuck states to simulate")
     r.add_argument("--seed", type=int, default=0, help="seed of the state draw and of the sampled actions")
     r.add_argument("--no-model-based", action="store_true",
@@ -53,7 +54,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     r.set_defaults(func=run_recovery)
 
     for k in (d, c, r):
-        k.add_argument("run", type=input_path, help="run directory or checkpoint")
+        k.add_argument("run", type=run_path, help="run directory or checkpoint, or a shipped run by name "
+                                                  "(dragging/classifier; rope-planning shipped)")
         k.add_argument("--data", required=True, type=input_path, help="dataset directory")
         k.add_argument("--json", type=output_file_of(".json"), help="also write the figures to this JSON file")
         add_mkdir(k)

@@ -25,6 +25,17 @@ def scene_file(text: str) -> InputPath:
     return input_file(MAX_SCENE_BYTES)(str(path))
 
 
+def run_path(text: str) -> InputPath:
+    """argparse type: a model run or checkpoint read by `evaluate`: the path, or the shipped run of that name
+    (`dragging/classifier`); neither is left to the command to report (as `input_path`)."""
+    if not text:
+        raise argparse.ArgumentTypeError("empty path")
+    try:
+        return InputPath(resolve_models(text))
+    except RopePlanningError:
+        return InputPath(text)
+
+
 def models_path(text: str) -> InputPath:
     """argparse type: a models folder, run folder or checkpoint, or the shipped models of that name."""
     if not text:

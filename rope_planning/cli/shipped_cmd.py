@@ -8,7 +8,8 @@ import argparse
 
 from rope_planning.shipped_files import SHIPPED_DIR, shipped_items
 
-TAKEN_BY = {"scene": "plan/view --scene", "suite": "benchmark --suite", "models": "plan/benchmark --models"}
+TAKEN_BY = {"scene": "plan/view --scene", "suite": "benchmark --suite",
+            "models": "plan/benchmark --models, evaluate RUN (NAME/dynamics ...)"}
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
