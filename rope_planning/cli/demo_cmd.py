@@ -24,8 +24,9 @@ def demo_scene_path(task_name: str) -> Path:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="plan and execute the shipped demo scenes; write replays",
-                       description="Plan and execute the shipped demo scenes (data/scenes/demo_dragging.json and "
-                                   "demo_dual.json in a checkout) with the shipped models (data/models/<task>); "
+                       description="Plan and execute the shipped demo scenes (demo_dragging and demo_dual: "
+                                   "data/scenes/ in a checkout; `rope-planning shipped` lists them, `plan --scene "
+                                   "demo_dragging` plans one) with the shipped models (data/models/<task>); "
                                    "write records and HTML replays. Works from any directory, also from an "
                                    "installed wheel.")
     p.add_argument("--out", type=output_dir, default=Path("demo_out"),
