@@ -100,3 +100,36 @@ def test_run_folders_of_benchmark_collect_train_are_still_created(tmp_path, caps
     """The rule is about the folder of a named output: `--out` run folders are made by their command."""
     assert main(["suite", "--task", "dragging", "--scenes", "1", "--out", str(tmp_path / "a" / "b")]) == 0
     assert (tmp_path / "a" / "b" / "suite.json").exists()
+
+
+@pytest.fixture(scope="module")
+def datasets(tmp_path_factory):
+    from rope_planning.data import CollectConfig, collect_dataset
+
+    root = tmp_path_factory.mktemp("free_data")
+    task = make_task("dragging")
+    for kind in ("free", "cluttered"):
+        collect_dataset(task, CollectConfig(kind, 2, 2, seed=0, chunk_size=2), root / kind, progress=False)
+    return root
+
+
+@pytest.mark.parametrize("model, extra, what", [
+    ("classifier", [], "a classifier"),
+    ("recovery", ["--classifier", "no_such_classifier"], "a recovery network"),
+])
+def test_train_refuses_free_data_before_training(datasets, tmp_path, capsys, model, extra, what):
+    """The refusal comes before the dynamics is even loaded (here: a dynamics run that does not exist)."""
+    argv = ["train", model, "--data", str(datasets / "free"), "--dynamics", str(tmp_path / "no_such_dynamics"),
+            *extra, "--out", str(tmp_path / "run"), "--quiet"]
+    assert main(argv) == 1
+    err = _one_line(capsys, "train").err.strip()
+    assert err == (f"rope-planning train: error: --data {datasets / 'free'} holds no obstacles (collected with "
+                   f"--scenes free): {what} trained on it learns nothing about obstacles; give data collected with "
+                   "--scenes cluttered, or --allow-free if you mean it")
+    assert not (tmp_path / "run").exists()
+    # --allow-free, or cluttered data, passes this check: the next error is the missing dynamics run
+    for data, allow in ((datasets / "free", ["--allow-free"]), (datasets / "cluttered", [])):
+        argv[3] = str(data)
+        assert main([*argv, *allow]) == 1
+        err = capsys.readouterr().err
+        assert "no obstacles" not in err and "no_such_dynamics" in err, err

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rope_planning.cli.arg_types import input_path, output_dir, positive_int
 from rope_planning.learning.run_paths import claim_run_dir, provenance, resolve_run, run_identity
@@ -13,6 +14,9 @@ from rope_planning.errors import RopePlanningError
 from rope_planning.models.config import config_to_dict, load_config, preset_names
 from rope_planning.models.devices import resolve_device
 from rope_planning.run_folders import TRAINING_RUN, claim_output_folder
+
+if TYPE_CHECKING:
+    from rope_planning.data.dataset import Dataset
 
 
 def _common(p: argparse.ArgumentParser, default_preset: str) -> None:
@@ -42,12 +46,32 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     c = kinds.add_parser("classifier", help="reliability classifier on constrained data")
     _common(c, "classifier")
     c.add_argument("--dynamics", required=True, type=input_path, help="dynamics run (or checkpoint) to label with")
+    _allow_free(c)
     c.set_defaults(func=run_classifier)
     r = kinds.add_parser("recovery", help="recovery network on constrained data")
     _common(r, "recovery")
     r.add_argument("--dynamics", required=True, type=input_path, help="dynamics run")
     r.add_argument("--classifier", required=True, type=input_path, help="classifier run")
+    _allow_free(r)
     r.set_defaults(func=run_recovery)
+
+
+def _allow_free(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-free", action="store_true",
+                   help="train on data without obstacles all the same (refused by default: nothing there is "
+                        "unreliable or stuck, so the network learns nothing about obstacles)")
+
+
+def _refuse_free_data(args: argparse.Namespace, data: Dataset, kind: str) -> None:
+    """One line, before any training, when `data` (a `Dataset`) holds no obstacles and --allow-free was not given:
+    a classifier or recovery network learns about obstacles, so free data is almost surely the wrong --data."""
+    if args.allow_free or data.constrained:
+        return
+    made = data.manifest.get("generator", {}).get("scenes")
+    how = "collected with --scenes free" if made == "free" else "none of its scenes has an obstacle"
+    raise RopePlanningError(f"--data {args.data} holds no obstacles ({how}): a {kind} trained on it learns "
+                            "nothing about obstacles; give data collected with --scenes cluttered, or --allow-free "
+                            "if you mean it")
 
 
 def _load_config(kind: str, args: argparse.Namespace):
@@ -118,6 +142,7 @@ def run_classifier(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     config = _load_config("classifier", args)
     data = load_dataset(args.data)
+    _refuse_free_data(args, data, "classifier")
     dynamics = load_dynamics(args.dynamics, data.task).to(device)
     if _claim(args, "classifier", data, config, dynamics=dynamics.checksum):
         return 0
@@ -143,6 +168,7 @@ def run_recovery(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     config = _load_config("recovery", args)
     data = load_dataset(args.data)
+    _refuse_free_data(args, data, "recovery network")
     dynamics = load_dynamics(args.dynamics, data.task).to(device)
     classifier = load_classifier(args.classifier, data.task, dynamics).to(device)
     if _claim(args, "recovery", data, config, dynamics=dynamics.checksum, classifier=classifier.checksum):
