@@ -9,6 +9,7 @@ import yaml
 
 from rope_planning.cli.main import main
 from rope_planning.data import CollectConfig, collect_dataset
+from rope_planning.errors import RopePlanningError
 from rope_planning.learning.run_paths import dependency, recorded_checksum
 from rope_planning.models import default_models_dir
 from rope_planning.models.checkpoint import read_metadata
@@ -43,7 +44,7 @@ def test_a_copied_bundle_with_a_renamed_dependency_is_found_by_checksum(tmp_path
     (copy / "dynamics").rename(copy / "ensemble")  # another name: only its checksum can say it is the one
     assert dependency(copy / "classifier", "dynamics", None) == copy / "ensemble"
     shutil.rmtree(copy / "ensemble")  # now only full_dynamics (another model) is beside it
-    with pytest.raises(Exception, match="is missing, and no run beside it holds that checkpoint"):
+    with pytest.raises(RopePlanningError, match="is missing, and no run beside it holds that checkpoint"):
         dependency(copy / "classifier", "dynamics", None)
 
 
