@@ -120,3 +120,14 @@ def test_plan_command_prints_the_clock_beside_its_budget(dragging, monkeypatch, 
     assert re.search(rf"planning: \d+\.\d/3 robot s {WALL}, [\d,]+ extensions", text), text
     assert re.search(rf"attempt 1: \w+, planning \d+\.\d robot s, .* \d+\.\d/3 robot s {WALL}", text), text
     assert time.monotonic() - started < 120
+
+
+def test_benchmark_status_line_names_its_wall_clock(tmp_path, capsys):
+    from rope_planning.shipped_files import shipped_path
+
+    out = tmp_path / "run"
+    assert main(["benchmark", "--suite", str(shipped_path("suites", "dragging_quick")), "--methods", "a",
+                 "--trial", "noop", "--budget", "1", "--out", str(out), "--quiet"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert re.fullmatch(rf"{out}: 5/5 trials finished \(5 now, 0 before\) in \d+\.\d wall s; report: "
+                        f"rope-planning report {out}", line), line

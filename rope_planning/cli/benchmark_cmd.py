@@ -132,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
     done = summary.already_done + summary.finished
     print(
         f"{args.out}: {done}/{summary.total} trials finished ({summary.finished} now, "
-        f"{summary.already_done} before) in {summary.wall_s:.1f} s; report: rope-planning report {args.out}"
+        f"{summary.already_done} before) in {summary.wall_s:.1f} wall s; report: rope-planning report {args.out}"
     )
     if summary.errors:
         print(
