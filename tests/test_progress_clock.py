@@ -119,6 +119,7 @@ def test_plan_command_prints_the_clock_beside_its_budget(dragging, monkeypatch, 
     text = out.out + out.err
     assert re.search(rf"planning: \d+\.\d/3 robot s {WALL}, [\d,]+ extensions", text), text
     assert re.search(rf"attempt 1: \w+, planning \d+\.\d robot s, .* \d+\.\d/3 robot s {WALL}", text), text
+    assert re.search(r"dragging / no-classifier: .* recoveries, \d+\.\d/3 robot s$", out.out.strip()), text
     assert time.monotonic() - started < 120
 
 
@@ -131,3 +132,14 @@ def test_benchmark_status_line_names_its_wall_clock(tmp_path, capsys):
     line = capsys.readouterr().out.strip().splitlines()[-1]
     assert re.fullmatch(rf"{out}: 5/5 trials finished \(5 now, 0 before\) in \d+\.\d wall s; report: "
                         f"rope-planning report {out}", line), line
+
+
+def test_demo_names_the_budget_clock(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(plan_cmd, "load_models", lambda task, directory: kinematic_models(task))
+    code = main(["demo", "--out", str(tmp_path / "d"), "--tasks", "dragging", "--method", "no-classifier",
+                 "--budget-clock", "extensions", "--set", "attempt_extensions=100", "trial_extensions=200",
+                 "max_replans=1", "--quiet"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert re.search(r"^dragging: demo_dragging.json, \d+ obstacles, method no-classifier, budget 200 extensions$",
+                     out, re.M), out

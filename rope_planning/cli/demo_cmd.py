@@ -53,8 +53,10 @@ def run(args: argparse.Namespace) -> int:
         jobs.append((task, scene, path, models))
     results = []
     for task, scene, path, models in jobs:
-        print(f"{task.name}: {path.name}, {len(scene.obstacles)} obstacles, method {args.method}, "
-              f"budget {args.budget:.0f} s", flush=True)
+        kind, limits = config.trial.budget_kind, config.trial
+        budget = f"{limits.trial_extensions:,} extensions" if kind == "extensions" else f"{args.budget:g} {kind} s"
+        print(f"{task.name}: {path.name}, {len(scene.obstacles)} obstacles, method {args.method}, budget {budget}",
+              flush=True)
         record = plan_scene(task, scene, str(path), plan_cmd.trial_spec(args, config), models,
                             args.out / f"{task.name}_record.json", args.out / f"{task.name}_replay.html", args.quiet)
         results.append(record)

@@ -115,10 +115,10 @@ def load_models(task: Task, directory: Path | None) -> ModelBundle:
 
 
 def spent_text(record: TrialRecord) -> str:
-    """'12.3 s (robot)', or the extensions used under an extensions budget (no clock)."""
+    """'12.3/60 robot s' (used/budget on the budget's clock), or the extensions used under an extensions budget."""
     if record.time_spent is None:
         return f"{record.extensions_used} extensions"
-    return f"{record.time_spent:.1f} s ({record.budget_clock})"
+    return f"{record.time_spent:.1f}/{record.budget_s:g} {record.budget_clock} s"
 
 
 def replay_html(task: Task, scene: Scene, trace: TrialTrace, record: TrialRecord | None = None) -> str:
