@@ -2,6 +2,7 @@
 
     python scripts/screenshot_scenes.py                      # docs/images/{dragging,dual}_scene.png
     python scripts/screenshot_scenes.py --check-animation    # also prove the replay animation plays
+    python scripts/screenshot_scenes.py --page p.html docs/images/plan_dual_blocked.png  # also any saved page
 
 Needs Debian's Chromium (`apt-get install -y chromium`); software WebGL (SwiftShader) is enough.
 The HTML pages go to --html-dir (default build/screenshots/); open them in any browser.
@@ -81,6 +82,8 @@ def main() -> int:
     parser.add_argument("--chromium", default=shutil.which("chromium") or shutil.which("chromium-browser"))
     parser.add_argument("--check-animation", action="store_true",
                         help="also render a trajectory replay twice and check that the rope moves")
+    parser.add_argument("--page", nargs=2, action="append", default=[], metavar=("HTML", "PNG"),
+                        help="also screenshot a page saved by rope-planning (plan/report --html) to PNG")
     args = parser.parse_args()
     if not args.chromium:
         print("screenshot_scenes: chromium not found (Debian: apt-get install -y chromium)", file=sys.stderr)
@@ -95,6 +98,9 @@ def main() -> int:
         png = args.out_dir / f"{name}_scene.png"
         screenshot(args.chromium, page, png)
         print(f"{name}: seed {seed}, {len(scene.obstacles)} obstacles -> {page}, {png}")
+    for html, png in args.page:
+        screenshot(args.chromium, Path(html), Path(png))
+        print(f"{html} -> {png}")
     if args.check_animation and not check_animation(args.chromium, args.html_dir):
         print("screenshot_scenes: the replay did not animate", file=sys.stderr)
         return 1

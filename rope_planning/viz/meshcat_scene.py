@@ -19,13 +19,15 @@ from meshcat.animation import Animation
 from rope_planning.geometry.obstacles import Obstacle, Primitive
 from rope_planning.tasks import Task
 
-ROPE_COLOR = 0xFFB000  # yellow-orange
-ROPE_GOAL_POINT_COLOR = 0xE8590C  # orange: the rope point that must reach the goal
-GRIPPER_COLOR = 0xD62828  # red
-OBSTACLE_COLOR = 0x6C7A89  # blue-grey
-GOAL_COLOR = 0x2DBE4E  # green
-PLAN_COLOR = 0x00C8E0  # cyan
-TREE_COLOR = 0x8FB8C0  # grey-cyan, drawn faint (TREE_OPACITY) so it does not hide the goal
+# Okabe & Ito's colour-blind-safe palette (jfly.uni-koeln.de/color); every pair, and each against the table,
+# differs by CIEDE2000 >= 10 in normal and simulated protan/deutan/tritan vision (tests/test_page_colours.py)
+ROPE_COLOR = 0xE69F00  # orange
+ROPE_GOAL_POINT_COLOR = 0x0072B2  # blue: the rope point that must reach the goal (and its executed path)
+GRIPPER_COLOR = 0xD55E00  # vermillion
+OBSTACLE_COLOR = 0x555555  # dark grey
+GOAL_COLOR = 0x009E73  # bluish green
+PLAN_COLOR = 0xCC79A7  # reddish purple
+TREE_COLOR = 0x56B4E9  # sky blue, drawn faint (TREE_OPACITY) so it does not hide the goal
 TREE_OPACITY = 0.25
 TABLE_COLOR = 0xE4DCCB
 GROUND_COLOR = 0x9AA5B1
@@ -127,7 +129,7 @@ def rope_poses(task: Task, state: np.ndarray) -> dict[str, tuple[np.ndarray, lis
 
 
 def draw_rope(vis: meshcat.Visualizer, task: Task, state: np.ndarray) -> None:
-    """Rope as spheres joined by cylinders (rope radius), grippers as red spheres, placed at `state` [S]."""
+    """Rope as spheres joined by cylinders (rope radius), grippers as larger spheres, placed at `state` [S]."""
     vis["rope"].delete()
     vis["grippers"].delete()
     r = task.rope.radius

@@ -1,5 +1,8 @@
 """On-page legend and info panel of the HTML views (plain HTML/CSS over meshcat's canvas).
 
+The legend ends with a one-line hint where the page animates: meshcat's play/pause sits under its
+"Open Controls" button (top right). It is hidden until `clock_script` (view and plan pages with an animation)
+shows it, and always shown inside the report's `#replay` pane (every replay animates).
 The info panel shows fixed fields (task, scene, method, outcome) and, for an animation, the step
 being shown and the goal distance at that step: a small script reads meshcat's own animation clock
 (`viewer.animator.time`, seconds of playback; step = round(time * fps)).
@@ -47,8 +50,13 @@ PANEL_CSS = """
 .rp-swatch { display: inline-block; width: 14px; height: 10px; margin-right: 6px; vertical-align: middle; }
 .rp-swatch.dot { border-radius: 50%; width: 10px; margin: 0 8px 0 2px; }
 .rp-swatch.line { height: 3px; }
+.rp-hint { display: none; margin-top: 4px; color: #555; font-size: 12px; }
+#replay .rp-hint { display: block; }
 .rp-ok { color: #1b7f33; font-weight: 600; } .rp-fail { color: #b3261e; font-weight: 600; }
 """
+
+
+PLAYBACK_HINT = "press Open Controls (top right) for play/pause"
 
 
 def _hex(color: int) -> str:
@@ -56,10 +64,11 @@ def _hex(color: int) -> str:
 
 
 def legend_html(keys: Sequence[str]) -> str:
-    """A legend box with one swatch per drawn kind of thing (`LEGEND` keys)."""
+    """A legend box with one swatch per drawn kind of thing (`LEGEND` keys) and the (hidden) playback hint."""
     rows = [f'<div><span class="rp-swatch {shape}" style="background:{_hex(color)}"></span>{html.escape(label)}</div>'
             for label, color, shape in (LEGEND[k] for k in keys)]
-    return f'<div class="rp-panel rp-legend" id="rp-legend">{"".join(rows)}</div>'
+    hint = f'<div class="rp-hint" id="rp-hint">{html.escape(PLAYBACK_HINT)}</div>'
+    return f'<div class="rp-panel rp-legend" id="rp-legend">{"".join(rows)}{hint}</div>'
 
 
 def outcome_html(success: bool | None, text: str = "") -> str:
@@ -89,6 +98,8 @@ def clock_script(fps: float, step_seconds: float, distances: Sequence[float]) ->
   if (dist.length < 2) return;
   document.getElementById("rp-step-row").style.display = "";
   document.getElementById("rp-dist-row").style.display = "";
+  var hint = document.getElementById("rp-hint");
+  if (hint) hint.style.display = "block";
   function tick() {{
     var t = (viewer.animator && viewer.animator.time) || 0;
     var k = Math.min(dist.length - 1, Math.max(0, Math.round(t * fps)));
