@@ -3,6 +3,7 @@
     python scripts/screenshot_scenes.py                      # docs/images/{dragging,dual}_scene.png
     python scripts/screenshot_scenes.py --check-animation    # also prove the replay animation plays
     python scripts/screenshot_scenes.py --page p.html docs/images/plan_dual_blocked.png  # also any saved page
+    python scripts/screenshot_scenes.py --page r.html docs/images/report_page.png --page-size 1200 1700
 
 Needs Debian's Chromium (`apt-get install -y chromium`); software WebGL (SwiftShader) is enough.
 The HTML pages go to --html-dir (default build/screenshots/); open them in any browser.
@@ -84,6 +85,8 @@ def main() -> int:
                         help="also render a trajectory replay twice and check that the rope moves")
     parser.add_argument("--page", nargs=2, action="append", default=[], metavar=("HTML", "PNG"),
                         help="also screenshot a page saved by rope-planning (plan/report --html) to PNG")
+    parser.add_argument("--page-size", type=int, nargs=2, default=(1200, 900), metavar=("W", "H"),
+                        help="window size of the --page shots (default 1200 900; the report page: 1200 1700)")
     args = parser.parse_args()
     if not args.chromium:
         print("screenshot_scenes: chromium not found (Debian: apt-get install -y chromium)", file=sys.stderr)
@@ -99,7 +102,7 @@ def main() -> int:
         screenshot(args.chromium, page, png)
         print(f"{name}: seed {seed}, {len(scene.obstacles)} obstacles -> {page}, {png}")
     for html, png in args.page:
-        screenshot(args.chromium, Path(html), Path(png))
+        screenshot(args.chromium, Path(html), Path(png), tuple(args.page_size))
         print(f"{html} -> {png}")
     if args.check_animation and not check_animation(args.chromium, args.html_dir):
         print("screenshot_scenes: the replay did not animate", file=sys.stderr)
