@@ -15,15 +15,24 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
+
+
+_TEMPORARY = re.compile(r"^\..+\.tmp\d+")  # what temporary_name makes: .{stem}.tmp{pid}{suffix}
 
 
 def temporary_name(path: str | Path) -> Path:
     """The temporary file a write of `path` goes through (same folder, same suffix, hidden)."""
     p = Path(path)
     return p.with_name(f".{p.stem}.tmp{os.getpid()}{p.suffix}")
+
+
+def is_temporary_name(name: str) -> bool:
+    """Whether a file name is one `temporary_name` gives (left behind only by a kill mid-write)."""
+    return _TEMPORARY.match(name) is not None
 
 
 def _fsync(fd: int) -> None:

@@ -13,16 +13,16 @@ from __future__ import annotations
 
 import dataclasses
 import fcntl
-import re
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from rope_planning.atomic_files import is_temporary_name
 from rope_planning.errors import OutputFolderError, RopePlanningError
+from rope_planning.version import checkout_root
 
 LOCK_FILE = ".lock"
 RAY_SESSION_DIR = ".ray"  # a private Ray cluster's session files (parallel.RAY_DIR), made before run.json
-_TEMPORARY = re.compile(r"^\..+\.tmp\d+")  # atomic_files.temporary_name, left by a kill mid-write
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,13 +38,6 @@ DATASET = FolderKind("dataset", ("manifest.json",))
 TRAINING_RUN = FolderKind("training run", ("config.yaml",))
 SUITE = FolderKind("suite", ("suite.json",))
 FOLDER_KINDS = (BENCHMARK_RUN, DATASET, TRAINING_RUN, SUITE)
-
-
-def checkout_root() -> Path | None:
-    """The checkout this package is imported from (the folder holding its pyproject.toml or .git), or
-    None for an installed package."""
-    root = Path(__file__).resolve().parent.parent
-    return root if (root / "pyproject.toml").is_file() or (root / ".git").exists() else None
 
 
 def _home() -> Path | None:
@@ -88,7 +81,7 @@ def _entries(path: Path) -> list[str]:
         names = [p.name for p in path.iterdir()]
     except OSError as e:
         raise OutputFolderError(f"{path} cannot be read ({e.strerror})", path, "another") from None
-    return [n for n in names if n not in (LOCK_FILE, RAY_SESSION_DIR) and not _TEMPORARY.match(n)]
+    return [n for n in names if n not in (LOCK_FILE, RAY_SESSION_DIR) and not is_temporary_name(n)]
 
 
 def claim_output_folder(out: str | Path, kind: FolderKind, overwrite: bool | None = None) -> str:

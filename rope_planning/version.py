@@ -24,9 +24,17 @@ def provenance() -> dict[str, Any]:
     return dict(_provenance())
 
 
+def checkout_root() -> Path | None:
+    """The checkout this package is imported from (the folder holding its pyproject.toml or .git), or
+    None for an installed package."""
+    root = Path(__file__).resolve().parent.parent
+    return root if (root / "pyproject.toml").is_file() or (root / ".git").exists() else None
+
+
 @functools.lru_cache(maxsize=1)
 def _provenance() -> tuple[tuple[str, Any], ...]:
-    revision, dirty = _git_state(Path(__file__).resolve().parent.parent)
+    root = checkout_root()
+    revision, dirty = (None, None) if root is None else _git_state(root)
     return (("package_version", __version__), ("git_revision", revision), ("git_dirty", dirty),
             *((name, _library_version(name)) for name in LIBRARIES))
 
