@@ -150,16 +150,13 @@ def output_folders_exist(args: argparse.Namespace, parser: argparse.ArgumentPars
     `--mkdir` (benchmark, collect, train: their `--out` run folders are created by design) are not checked."""
     if not hasattr(args, "mkdir"):
         return None
-    flags = {a.dest: _flag(a) for a in parser._actions}
-    for key, value in vars(args).items():
-        for out in _paths(value, OutputPath):
-            folder = out.absolute().parent
-            if folder.exists():
-                continue
-            if not args.mkdir:
-                return (f"{flags.get(key, key)} {out}: folder {out.parent} does not exist; create it, or give "
-                        "--mkdir to have it created")
-            folder.mkdir(parents=True, exist_ok=True)
+    for flag, out in flagged_paths(args, parser, OutputPath):
+        folder = out.absolute().parent
+        if folder.exists():
+            continue
+        if not args.mkdir:
+            return f"{flag} {out}: folder {out.parent} does not exist; create it, or give --mkdir to have it created"
+        folder.mkdir(parents=True, exist_ok=True)
     return None
 
 
@@ -216,33 +213,36 @@ def _flag(action: argparse.Action) -> str:
     return action.option_strings[-1] if action.option_strings else action.metavar or action.dest.upper()
 
 
-def _paths(value: object, kind: type) -> list[Path]:
-    values = value if isinstance(value, (list, tuple)) else [value]
-    return [v for v in values if isinstance(v, kind)]
+def flagged_paths(args: argparse.Namespace, parser: argparse.ArgumentParser, kind: type) -> list[tuple[str, Path]]:
+    """(flag, path) of every parsed value of `kind` (`InputPath`, `OutputPath`; lists included), in
+    argument order; `parser`: the (sub)parser that parsed `args`, for the flags' names."""
+    flags = {a.dest: _flag(a) for a in parser._actions}
+    found = []
+    for key, value in vars(args).items():
+        values = value if isinstance(value, (list, tuple)) else [value]
+        found += [(flags.get(key, key), v) for v in values if isinstance(v, kind)]
+    return found
 
 
 def outputs_apart_from_inputs(args: argparse.Namespace, parser: argparse.ArgumentParser) -> str | None:
     """One line naming the first output of the parsed command that is one of its inputs, another of its
-    outputs, or one of the
-    record files of an input folder (writing it would destroy what the command reads); None when all are
-    apart. A new file in an input folder (`report R --html R/report.html`) is allowed. `parser`: the
-    (sub)parser that parsed `args`, for the flags' names."""
-    flags = {a.dest: _flag(a) for a in parser._actions}
-    inputs = [(flags.get(k, k), p.resolve()) for k, v in vars(args).items() for p in _paths(v, InputPath)]
+    outputs, or one of the record files of an input folder (writing it would destroy what the command
+    reads); None when all are apart. A new file in an input folder (`report R --html R/report.html`) is
+    allowed. `parser`: the (sub)parser that parsed `args`, for the flags' names."""
+    inputs = [(flag, p.resolve()) for flag, p in flagged_paths(args, parser, InputPath)]
     written: dict[Path, str] = {}
-    for key, value in vars(args).items():
-        for out in _paths(value, OutputPath):
-            target = out.resolve()
-            if target in written:
-                return (f"{flags.get(key, key)} {out} is also written as {written[target]}; one would replace "
-                        "the other: give each output its own path")
-            written[target] = flags.get(key, key)
-            for flag, source in inputs:
-                inside = (source.is_dir() and target.is_file() and target.is_relative_to(source)
-                          and any(fnmatch.fnmatch(target.name, pattern) for pattern in RECORD_FILES))
-                if target == source or inside:
-                    what = (f"is also an input of this command ({flag})" if target == source
-                            else f"is a record file of {flag} {source}, which this command reads")
-                    return (f"{flags.get(key, key)} {out} {what}; writing it would destroy what the command "
-                            "reads: choose another output path")
+    for out_flag, out in flagged_paths(args, parser, OutputPath):
+        target = out.resolve()
+        if target in written:
+            return (f"{out_flag} {out} is also written as {written[target]}; one would replace "
+                    "the other: give each output its own path")
+        written[target] = out_flag
+        for flag, source in inputs:
+            inside = (source.is_dir() and target.is_file() and target.is_relative_to(source)
+                      and any(fnmatch.fnmatch(target.name, pattern) for pattern in RECORD_FILES))
+            if target == source or inside:
+                what = (f"is also an input of this command ({flag})" if target == source
+                        else f"is a record file of {flag} {source}, which this command reads")
+                return (f"{out_flag} {out} {what}; writing it would destroy what the command "
+                        "reads: choose another output path")
     return None

@@ -155,8 +155,9 @@ def main(argv: list[str] | None = None) -> int:
         code = EXIT_USER_ERROR
     else:
         logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(message)s")
-        clash = outputs_apart_from_inputs(args, command_parser(parser, args))
-        clash = clash or (getattr(args, "func", None) and output_folders_exist(args, command_parser(parser, args)))
+        command = command_parser(parser, args)
+        clash = outputs_apart_from_inputs(args, command)
+        clash = clash or (getattr(args, "func", None) and output_folders_exist(args, command))
         if not getattr(args, "func", None):
             parser.print_help()
             code = 2
