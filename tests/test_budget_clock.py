@@ -9,13 +9,13 @@ import time
 
 import numpy as np
 import pytest
+from fake_clock import unreachable_dragging
 
 from rope_planning.planning import PlannerConfig, SearchConfig, TrialSpec, run_trial
 from rope_planning.planning.kinematic_models import ConstantClassifier, kinematic_models
 from rope_planning.planning.methods import METHODS, Method
 from rope_planning.planning.plan_result import PlanResult
 from rope_planning.planning.trial_clock import ExtensionsClock, RobotClock, WallClock, make_clock
-from rope_planning.scenes import generate_scene
 from rope_planning.tasks import make_task
 
 
@@ -51,10 +51,7 @@ class FixedPlanner:
 
 @pytest.fixture(scope="module")
 def dragging():
-    task = make_task("dragging")
-    scene = generate_scene(task, "cluttered", 1)
-    far = scene.__class__(**{**scene.__dict__, "goal": np.array([-0.7, 0.75, task.rope.radius])})  # unreachable
-    return task, far
+    return unreachable_dragging()
 
 
 def _with_planner(monkeypatch, planner):

@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 import pytest
+from fake_clock import unreachable_dragging
 
 from rope_planning.cli import plan_cmd
 from rope_planning.cli.main import main
@@ -17,8 +18,6 @@ from rope_planning.planning.methods import METHODS, Method
 from rope_planning.planning.plan_result import PlanResult
 from rope_planning.planning.trial_budget import make_budget
 from rope_planning.planning.trial_clock import ExtensionsClock, RobotClock, WallClock
-from rope_planning.scenes import generate_scene
-from rope_planning.tasks import make_task
 
 WALL = r"\(wall \d+ s\)"
 
@@ -48,10 +47,7 @@ class BeatingPlanner:
 
 @pytest.fixture(scope="module")
 def dragging():
-    task = make_task("dragging")
-    scene = generate_scene(task, "cluttered", 1)
-    far = scene.__class__(**{**scene.__dict__, "goal": np.array([-0.7, 0.75, task.rope.radius])})  # unreachable
-    return task, far
+    return unreachable_dragging()
 
 
 def test_heartbeat_and_attempt_lines_show_robot_seconds_of_the_budget_and_wall_beside(dragging, monkeypatch):
